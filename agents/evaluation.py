@@ -1,0 +1,42 @@
+"""Run a policy on a biped environment: one episode, distance covered and whether it fell."""
+
+import dataclasses
+
+import numpy as np
+
+import biped_suite
+
+ROOT_X = 'passive_biped/root_x'
+
+
+@dataclasses.dataclass
+class Episode:
+  """What one rollout did: `distance` [m], `duration` [s], `fell`, `episode_return`."""
+  distance: float
+  duration: float
+  fell: bool
+  episode_return: float
+
+  @property
+  def mean_speed(self):
+    """Average forward speed [m/s]."""
+    return self.distance / self.duration if self.duration else 0.0
+
+
+def hip_x(env):
+  """Horizontal hip position [m]."""
+  return float(env.physics.named.data.qpos[ROOT_X].ravel()[0])
+
+
+def run_episode(env, policy, distance_goal=np.inf):
+  """Runs `policy` (s_t -> a_t) from `env.reset()` until the episode ends or x >= distance_goal."""
+  time_step = env.reset()
+  episode_return, steps = 0.0, 0
+  while not time_step.last():
+    time_step = env.step(policy(biped_suite.flatten(time_step.observation)))
+    episode_return += time_step.reward
+    steps += 1
+    if hip_x(env) >= distance_goal:
+      break
+  fell = time_step.last() and time_step.discount == 0.0
+  return Episode(hip_x(env), steps * env.control_timestep(), bool(fell), episode_return)

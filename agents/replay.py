@@ -1,0 +1,55 @@
+"""Replay of the most recent transitions, in preallocated tensors."""
+
+import torch
+
+
+class Replay:
+  """A ring buffer of (obs, action, reward, next_obs, discount); the oldest is overwritten."""
+
+  FIELDS = ('obs', 'action', 'reward', 'next_obs', 'discount')
+
+  def __init__(self, capacity, obs_size, action_size):
+    if capacity < 1:
+      raise ValueError(f'capacity must be >= 1, got {capacity}')
+    self.capacity = int(capacity)
+    self.obs = torch.zeros(capacity, obs_size)
+    self.action = torch.zeros(capacity, action_size)
+    self.reward = torch.zeros(capacity)
+    self.next_obs = torch.zeros(capacity, obs_size)
+    self.discount = torch.zeros(capacity)
+    self.size = 0
+    self.cursor = 0
+
+  def __len__(self):
+    return self.size
+
+  def add(self, obs, action, reward, next_obs, discount):
+    i = self.cursor
+    self.obs[i] = obs
+    self.action[i] = action
+    self.reward[i] = reward
+    self.next_obs[i] = next_obs
+    self.discount[i] = discount
+    self.cursor = (i + 1) % self.capacity
+    self.size = min(self.size + 1, self.capacity)
+
+  def sample(self, batch_size, generator=None):
+    """A uniformly drawn batch: a tuple of tensors in `FIELDS` order."""
+    if self.size == 0:
+      raise ValueError('cannot sample from an empty replay')
+    index = torch.randint(self.size, (batch_size,), generator=generator)
+    return tuple(getattr(self, name)[index] for name in self.FIELDS)
+
+  def state_dict(self):
+    n = self.size
+    state = {name: getattr(self, name)[:n].clone() for name in self.FIELDS}
+    state.update(capacity=self.capacity, size=n, cursor=self.cursor)
+    return state
+
+  def load_state_dict(self, state):
+    if state['capacity'] != self.capacity:
+      raise ValueError(f'replay capacity {state["capacity"]} != {self.capacity}')
+    n = state['size']
+    for name in self.FIELDS:
+      getattr(self, name)[:n] = state[name]
+    self.size, self.cursor = n, state['cursor']

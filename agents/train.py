@@ -1,0 +1,299 @@
+r"""Trains SAC on the passive biped with the curriculum of Table 2.
+
+    python -m agents.train --workdir=runs/paper --total_steps=10000000
+    python -m agents.train --workdir=runs/paper --resume      # continue after a stop
+
+Writes to --workdir: `log.csv` (one row per episode), `eval.csv` (periodic evaluation at
+ω_v ∈ {0, 1, 2.5}), `checkpoint.pt` (+ `replay.pt`) every --checkpoint_every steps, and the
+current actor as `policy.safetensors` + `policy.json`. A progress line goes to stderr.
+"""
+
+import csv
+import dataclasses
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+from absl import app, flags, logging
+
+import biped_suite
+from agents import checkpoint, evaluation, policy
+from agents.replay import Replay
+from agents.sac import SAC, Config
+from biped_suite import curriculum, rewards, suite
+
+FLAGS = flags.FLAGS
+flags.DEFINE_string('workdir', None, 'Folder for logs, checkpoints and the policy file.')
+flags.DEFINE_integer('total_steps', 10_000_000, 'Environment steps in all (the paper: 10M).')
+flags.DEFINE_integer('seed', 0, 'Seed of the environment, the networks and the replay draws.')
+flags.DEFINE_enum('curriculum', 'paper', ['paper', 'scaled'],
+                  'paper: Table 2 at its step counts (LP1 to 0.5M, LP2 to 3M, then LP3); '
+                  'scaled: the same phase shares stretched to --total_steps.')
+flags.DEFINE_enum('symmetry', 'reward', ['reward', 'loss', 'off'],
+                  'f_sym (Eq. 7) added to the reward as the paper does, as an actor mirror loss '
+                  '(Yu et al. 2018), or not at all.')
+flags.DEFINE_bool('resume', False, 'Continue from --workdir/checkpoint.pt if it exists.')
+flags.DEFINE_integer('checkpoint_every', 50_000, 'Steps between checkpoints (at episode ends).')
+flags.DEFINE_integer('eval_every', 50_000, 'Steps between evaluations (at episode ends).')
+flags.DEFINE_integer('learning_starts', 5_000, 'Uniform random actions before learning starts.')
+flags.DEFINE_integer('replay_size', 1_000_000, 'Replay capacity: the most recent transitions.')
+flags.DEFINE_integer('batch_size', 256, 'Mini-batch size.')
+flags.DEFINE_integer('hidden', 100, 'Units in each of the two hidden layers.')
+flags.DEFINE_float('gamma', 0.99, 'Discount γ.')
+flags.DEFINE_float('alpha', 0.2, 'Entropy temperature α (initial value with --autotune).')
+flags.DEFINE_bool('autotune', False, 'Tune α towards entropy −2.')
+flags.DEFINE_float('tau', 0.005, 'Polyak rate of the target critics.')
+flags.DEFINE_float('lr', 3e-4, 'Adam learning rate of actor and critics.')
+flags.DEFINE_integer('threads', 1, 'torch threads.')
+flags.DEFINE_bool('normalise', True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).')
+flags.DEFINE_list('fixed_omega_v_range', [], 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
+flags.DEFINE_bool('without_lp1', False, 'Drop LP1 (Fig. 13F).')
+flags.DEFINE_bool('without_lp2', False, 'Drop LP2 (Fig. 13E).')
+flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is below this [m/s].')
+flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
+flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
+flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
+flags.DEFINE_float('progress_every', 5.0, 'Seconds between progress lines.')
+
+EVAL_COMMANDS = (0.0, 1.0, 2.5)
+LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
+              'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
+              'updates_per_s', 'wall_s')
+EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'episode_return')
+
+
+def build_curriculum(flag_values):
+  """Table 2 with the ablations the flags ask for."""
+  schedule = curriculum.PAPER
+  if flag_values.fixed_omega_v_range:
+    low, high = (float(v) for v in flag_values.fixed_omega_v_range)
+    schedule = schedule.with_omega_v_range((low, high), ('LP1', 'LP2'))
+  if flag_values.without_lp1:
+    schedule = schedule.without('LP1')
+  if flag_values.without_lp2:
+    schedule = schedule.without('LP2')
+  return schedule
+
+
+class CsvLog:
+  """An append-only CSV; on resume, rows past the checkpoint's step are dropped."""
+
+  def __init__(self, path, fields, keep_until_step=None):
+    self.path, self.fields = path, fields
+    rows = []
+    if keep_until_step is not None and os.path.exists(path):
+      with open(path) as f:
+        rows = [r for r in csv.DictReader(f) if int(r['step']) <= keep_until_step]
+    with open(path, 'w', newline='') as f:
+      writer = csv.DictWriter(f, fields)
+      writer.writeheader()
+      writer.writerows(rows)
+
+  def write(self, row):
+    with open(self.path, 'a', newline='') as f:
+      csv.DictWriter(f, self.fields).writerow(
+          {k: (f'{v:.6g}' if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def task_kwargs(flag_values):
+  return dict(normalise=flag_values.normalise, forward_threshold=flag_values.forward_threshold,
+              initial_speed=flag_values.initial_speed,
+              initial_leg_split=flag_values.initial_leg_split, hip_spring=flag_values.hip_spring)
+
+
+def evaluate(agent, flag_values, seed):
+  """One deterministic 10 s episode at each ω_v of EVAL_COMMANDS."""
+  actor = policy.Policy(agent.actor, {})
+  results = []
+  for omega_v in EVAL_COMMANDS:
+    env = suite.load('passive_biped', 'train', task_kwargs=dict(
+        random=seed, omega_v_range=(omega_v, omega_v),
+        weights=curriculum.PAPER.phases[-1].weights, **task_kwargs(flag_values)))
+    results.append((omega_v, evaluation.run_episode(env, actor)))
+    env.close()
+  agent.actor.train()
+  return results
+
+
+def format_duration(seconds):
+  seconds = int(seconds)
+  return f'{seconds // 3600}h{seconds % 3600 // 60:02d}m{seconds % 60:02d}s'
+
+
+def train(flag_values):
+  """The training loop; returns the SAC agent."""
+  workdir = flag_values.workdir
+  os.makedirs(workdir, exist_ok=True)
+  torch.set_num_threads(flag_values.threads)
+  torch.manual_seed(flag_values.seed)
+  schedule = build_curriculum(flag_values)
+  total = flag_values.total_steps
+  scale_to = total if flag_values.curriculum == 'scaled' else None
+
+  def phase_at(step):
+    return schedule.phase_at(step, scale_to)
+
+  config = Config(hidden=flag_values.hidden, gamma=flag_values.gamma, alpha=flag_values.alpha,
+                  autotune=flag_values.autotune, tau=flag_values.tau, actor_lr=flag_values.lr,
+                  critic_lr=flag_values.lr, batch_size=flag_values.batch_size)
+  agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
+              mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
+                      biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+  replay = Replay(flag_values.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
+  env = suite.load('passive_biped', 'train',
+                   task_kwargs=dict(random=flag_values.seed, **task_kwargs(flag_values)))
+  run_config = {name: flag_values[name].value for name in (
+      'total_steps', 'seed', 'curriculum', 'symmetry', 'learning_starts', 'replay_size',
+      'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
+      'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
+      'initial_leg_split', 'hip_spring')}
+  run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
+  run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
+
+  step, episode, wall_before = 0, 0, 0.0
+  ckpt_path = os.path.join(workdir, checkpoint.CHECKPOINT)
+  replay_path = os.path.join(workdir, checkpoint.REPLAY)
+  resuming = flag_values.resume and os.path.exists(ckpt_path)
+  if resuming:
+    state = checkpoint.load(ckpt_path)
+    # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
+    extendable = {'total_steps'} if run_config['curriculum'] == 'paper' else set()
+    differ = sorted(k for k in run_config
+                    if k not in extendable and state['config'].get(k) != run_config[k])
+    if differ:
+      raise ValueError(f'{ckpt_path} was written with other values of {differ}')
+    agent.load_state_dict(state['agent'])
+    step, episode, wall_before = state['step'], state['episode'], state['wall_s']
+    torch.set_rng_state(state['torch_rng'])
+    checkpoint.set_numpy_rng_state(env.random_state, state['env_rng'])
+    if os.path.exists(replay_path):
+      try:
+        replay.load_state_dict(checkpoint.load(replay_path))
+      except checkpoint.CheckpointError as e:
+        logging.warning('%s; continuing with a refilled replay buffer', e)
+    else:
+      logging.warning('no %s: continuing with a refilled replay buffer', replay_path)
+    logging.info('resumed at step %d (episode %d)', step, episode)
+  with open(os.path.join(workdir, 'config.json'), 'w') as f:
+    json.dump(run_config, f, indent=2)
+  keep = step if resuming else None
+  log = CsvLog(os.path.join(workdir, 'log.csv'), LOG_FIELDS, keep)
+  eval_log = CsvLog(os.path.join(workdir, 'eval.csv'), EVAL_FIELDS, keep)
+  writer = _tensorboard(workdir)
+
+  def save_checkpoint():
+    checkpoint.save(replay_path, replay.state_dict())
+    checkpoint.save(ckpt_path, {
+        'agent': agent.state_dict(), 'step': step, 'episode': episode,
+        'wall_s': wall_before + time.time() - start, 'config': run_config,
+        'torch_rng': torch.get_rng_state(),
+        'env_rng': checkpoint.numpy_rng_state(env.random_state)})
+    policy.save(os.path.join(workdir, 'policy.safetensors'), agent.actor, run_config)
+
+  start = time.time()
+  first_step = step
+  last_checkpoint, last_eval, last_progress = step, step, start
+  refill_until = step + (flag_values.learning_starts if len(replay) == 0 else 0)
+  phase = phase_at(step)
+  env.task.set_phase(phase)
+  agent.symmetry_loss_weight = phase.weights.omega_s if flag_values.symmetry == 'loss' else 0.0
+  time_step = env.reset()
+  obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
+  ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
+  window_start, window_updates, last_return = time.time(), 0, float('nan')
+  while step < total:
+    if step < refill_until:
+      action = torch.rand(biped_suite.ACTION_SIZE) * 2 - 1
+    else:
+      action = agent.act(obs[None])[0]
+    time_step = env.step(action.numpy())
+    reward = time_step.reward
+    omega_v = float(obs[-1])
+    if flag_values.symmetry == 'reward' and phase.weights.omega_s:
+      reward += (rewards.support_scale(omega_v, flag_values.normalise) * phase.weights.omega_s
+                 * float(agent.f_sym(obs[None])[0]))
+    next_obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
+    replay.add(obs, action, reward, next_obs, time_step.discount)
+    step += 1
+    ep_return += reward
+    ep_length += 1
+    ep_speed += abs(float(next_obs[0]))
+    if step >= refill_until:
+      metrics = agent.update(*replay.sample(flag_values.batch_size))
+      window_updates += 1
+    obs = next_obs
+
+    if time_step.last():
+      episode += 1
+      now = time.time()
+      row = dict(step=step, phase=phase.name, episode=episode, omega_v=omega_v,
+                 episode_return=ep_return, episode_length=ep_length,
+                 mean_abs_x_dot=ep_speed / ep_length, fell=int(time_step.discount == 0),
+                 alpha=float(agent.alpha), updates_per_s=window_updates / (now - window_start),
+                 wall_s=wall_before + now - start,
+                 **{k: float(v) for k, v in metrics.items()})
+      log.write(row)
+      if writer is not None:
+        for key in ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha', *metrics):
+          writer.add_scalar(key, row[key], step)
+      last_return = ep_return
+      window_start, window_updates = now, 0
+      ep_return, ep_length, ep_speed = 0.0, 0, 0.0
+      if step - last_eval >= flag_values.eval_every or step >= total:
+        for command, result in evaluate(agent, flag_values, flag_values.seed):
+          eval_log.write(dict(step=step, phase=phase.name, omega_v=command,
+                              distance=result.distance, mean_speed=result.mean_speed,
+                              fell=int(result.fell), episode_return=result.episode_return))
+        last_eval = step
+      if step - last_checkpoint >= flag_values.checkpoint_every or step >= total:
+        save_checkpoint()
+        last_checkpoint = step
+      new_phase = phase_at(step)
+      if new_phase != phase:
+        logging.info('step %d: %s -> %s', step, phase.name, new_phase.name)
+        phase = new_phase
+        env.task.set_phase(phase)
+        if flag_values.symmetry == 'loss':
+          agent.symmetry_loss_weight = phase.weights.omega_s
+      time_step = env.reset()
+      obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
+
+    now = time.time()
+    if now - last_progress >= flag_values.progress_every or step >= total:
+      elapsed = now - start
+      speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
+      eta = format_duration((total - step) / speed) if speed > 0 else '?'
+      end = '\r' if sys.stderr.isatty() else '\n'
+      sys.stderr.write(f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} '
+                       f'episode {episode} return {last_return:.1f} | {speed:.0f} steps/s | '
+                       f'ETA {eta}   {end}')
+      sys.stderr.flush()
+      last_progress = now
+  if step - last_checkpoint > 0:
+    save_checkpoint()
+  sys.stderr.write('\n')
+  env.close()
+  return agent
+
+
+def _tensorboard(workdir):
+  """A TensorBoard writer when tensorboard is installed, else None."""
+  try:
+    from torch.utils.tensorboard import SummaryWriter  # pylint: disable=g-import-not-at-top
+  except ImportError:
+    return None
+  return SummaryWriter(os.path.join(workdir, 'tensorboard'))
+
+
+def main(argv):
+  del argv
+  if not FLAGS.workdir:
+    raise app.UsageError('--workdir is required')
+  train(FLAGS)
+
+
+if __name__ == '__main__':
+  app.run(main)

@@ -1,0 +1,80 @@
+"""Table 2 as data: the learning phases LP1–LP3 and their reward weights."""
+
+import dataclasses
+
+from biped_suite.rewards import RewardWeights
+
+
+@dataclasses.dataclass(frozen=True)
+class Phase:
+  """A learning phase: it runs until `end_step` environment steps."""
+  name: str
+  end_step: int
+  omega_v_range: tuple  # (low, high) of the per-episode command ω_v
+  weights: RewardWeights
+
+
+@dataclasses.dataclass(frozen=True)
+class Curriculum:
+  """Consecutive phases; the last phase's `end_step` is the schedule's total length [steps]."""
+  phases: tuple
+
+  def __post_init__(self):
+    if not self.phases:
+      raise ValueError('a curriculum needs at least one phase')
+    ends = [phase.end_step for phase in self.phases]
+    if any(b <= a for a, b in zip(ends, ends[1:])) or ends[0] <= 0:
+      raise ValueError(f'phase end steps must be positive and increasing, got {ends}')
+
+  @property
+  def total_steps(self):
+    return self.phases[-1].end_step
+
+  @property
+  def names(self):
+    return tuple(phase.name for phase in self.phases)
+
+  def phase_at(self, step, total_steps=None):
+    """The phase at environment step `step`.
+
+    With `total_steps`, the schedule is stretched or shrunk to that length, keeping each phase's
+    share; steps past the end stay in the last phase.
+    """
+    if step < 0:
+      raise ValueError(f'step must be >= 0, got {step}')
+    scale = 1.0 if total_steps is None else total_steps / self.total_steps
+    for phase in self.phases:
+      if step < phase.end_step * scale:
+        return phase
+    return self.phases[-1]
+
+  def without(self, name):
+    """The curriculum with phase `name` removed; the next phase starts where it started."""
+    if name not in self.names:
+      raise ValueError(f'no phase {name!r}; phases are {self.names}')
+    kept = [phase for phase in self.phases if phase.name != name]
+    if self.phases[-1].name == name:  # the new last phase runs to the old end.
+      kept[-1] = dataclasses.replace(kept[-1], end_step=self.total_steps)
+    return Curriculum(tuple(kept))
+
+  def with_omega_v_range(self, omega_v_range, names):
+    """The curriculum with the ω_v range of the phases `names` replaced (Fig. 13C, D)."""
+    unknown = set(names) - set(self.names)
+    if unknown:
+      raise ValueError(f'no phases {sorted(unknown)}; phases are {self.names}')
+    low, high = omega_v_range
+    if not 0 <= low <= high:
+      raise ValueError(f'omega_v range must satisfy 0 <= low <= high, got {omega_v_range}')
+    return Curriculum(tuple(
+        dataclasses.replace(phase, omega_v_range=(low, high)) if phase.name in names else phase
+        for phase in self.phases))
+
+
+_LP1_WEIGHTS = RewardWeights(omega_E=0.06, omega_l=0.2, omega_s=0.0, C1=1.0, C2=1.0, C3=0.5)
+_LATER_WEIGHTS = RewardWeights(omega_E=0.2, omega_l=0.2, omega_s=0.15, C1=1.0, C2=1.0, C3=0.5)
+
+PAPER = Curriculum((
+    Phase('LP1', 500_000, (0.0, 1.0), _LP1_WEIGHTS),
+    Phase('LP2', 3_000_000, (0.0, 1.0), _LATER_WEIGHTS),
+    Phase('LP3', 10_000_000, (0.0, 2.5), _LATER_WEIGHTS),
+))

@@ -1,0 +1,71 @@
+"""The reward of Eq. 2–6 and its weights.
+
+    r = 1/(1+ω_v) · (−ω_E·|E_t − E_{t−1}| + ω_v·ẋ + f_forward + f_alive + ω_l·f_leg + ω_s·f_sym)
+
+f_sym (Eq. 7) needs the policy, so the agent computes it and adds `support_scale(ω_v)·ω_s·f_sym`;
+everything else is computed here from the physics.
+"""
+
+import dataclasses
+import math
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardWeights:
+  """One row of Table 2 without the ω_v range.
+
+  Attributes:
+    omega_E: weight of the energy-variation penalty [1/J].
+    omega_l: weight of f_leg [s/rad].
+    omega_s: weight of f_sym (applied by the agent) [dimensionless].
+    C1: penalty for moving backward, f_forward = −C1 [reward units].
+    C2: alive bonus f_alive [reward units].
+    C3: cap on |φ̇_r − φ̇_l| in f_leg [rad/s].
+  """
+  omega_E: float
+  omega_l: float
+  omega_s: float
+  C1: float
+  C2: float
+  C3: float
+
+  def __post_init__(self):
+    for field in dataclasses.fields(self):
+      value = getattr(self, field.name)
+      if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ValueError(f'{field.name} must be a finite number >= 0, got {value!r}')
+
+
+def support_scale(omega_v, normalise=True):
+  """The factor 1/(1+ω_v) of Eq. 2, or 1 for the ablation of Fig. 13B."""
+  return 1.0 / (1.0 + omega_v) if normalise else 1.0
+
+
+def f_forward(x_dot, C1, threshold=0.0):
+  """Eq. 3: −C1 when ẋ [m/s] is below `threshold` (the paper: 0), else 0."""
+  return -C1 if x_dot < threshold else 0.0
+
+
+def f_leg(phi_r_dot, phi_l_dot, C3):
+  """Eq. 6: min(|φ̇_r − φ̇_l|, C3) [rad/s]."""
+  return min(abs(phi_r_dot - phi_l_dot), C3)
+
+
+def reward_terms(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot,
+                 forward_threshold=0.0):
+  """Each term of Eq. 2 inside the bracket, already weighted, as a dict (f_sym excluded)."""
+  return {
+      'energy': -weights.omega_E * abs(energy_change),
+      'velocity': omega_v * x_dot,
+      'forward': f_forward(x_dot, weights.C1, forward_threshold),
+      'alive': weights.C2,
+      'leg': weights.omega_l * f_leg(phi_r_dot, phi_l_dot, weights.C3),
+  }
+
+
+def reward(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot, normalise=True,
+           forward_threshold=0.0):
+  """Eq. 2 without ω_s·f_sym: the scaled sum of `reward_terms`."""
+  terms = reward_terms(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot,
+                       forward_threshold)
+  return support_scale(omega_v, normalise) * sum(terms.values())

@@ -1,0 +1,190 @@
+"""The locomotion task of §2.3: a speed command ω_v, the reward of Eq. 2, termination on a fall."""
+
+import collections
+import math
+
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+
+from biped_suite import arenas, commands, curriculum, noise, rewards
+from biped_suite.observation import ACTION_SIZE, STATE_NAMES
+from biped_suite.walker import PassiveBiped
+
+PHYSICS_TIMESTEP = 0.001   # [s]; c2 = 650 N·s/m on the 1 kg foot needs ~1 ms (BUILD_NOTES.md).
+CONTROL_TIMESTEP = 0.01    # [s]; 1000 control steps make the paper's 10 s episode.
+# composer runs its Python hooks and observation bookkeeping after every physics step, which
+# would cost twice the physics itself. So composer is told of COMPOSER_SUBSTEPS steps of
+# HOOK_TIMESTEP per control step, and `after_substep` advances each to its end with one
+# `physics.step(nstep)` call of 1 ms steps; `env.physics.timestep()` is the true 1 ms. Two
+# composer substeps, not one, keep composer's fast path for observables with a buffer of 1.
+COMPOSER_SUBSTEPS = 2
+HOOK_TIMESTEP = CONTROL_TIMESTEP / COMPOSER_SUBSTEPS
+STEPS_PER_HOOK = round(HOOK_TIMESTEP / PHYSICS_TIMESTEP)
+FALL_ANGLE = 1.4           # |θ| beyond this [rad] ends the episode with discount 0 (§2.3.1).
+INITIAL_LEG_SPLIT = 0.2    # φ_r = −φ_l at reset [rad].
+INITIAL_SPEED = 0.0        # ẋ at reset [m/s].
+FINAL_WEIGHTS = curriculum.PAPER.phases[-1].weights  # reward weights of evaluation tasks (LP3).
+
+
+class Locomotion(composer.Task):
+  """The biped follows a speed command ω_v; reward Eq. 2–6; ends when |θ| > 1.4 rad."""
+
+  def __init__(self, command, weights=FINAL_WEIGHTS, arena=None, hip_spring='leg_to_hip',
+               normalise=True, forward_threshold=0.0, initial_leg_split=INITIAL_LEG_SPLIT,
+               initial_speed=INITIAL_SPEED, observation_noise=None):
+    """Builds the task.
+
+    Args:
+      command: a `biped_suite.commands` object giving ω_v at a simulation time.
+      weights: `rewards.RewardWeights` (a Table 2 row); can be changed between episodes.
+      arena: a `composer.Arena`; `arenas.Flat()` by default.
+      hip_spring: where the hip springs act, see `PassiveBiped`.
+      normalise: apply 1/(1+ω_v) to the reward (False is the ablation of Fig. 13B).
+      forward_threshold: f_forward = −C1 when ẋ is below this [m/s]; the paper's is 0.
+      initial_leg_split: φ_r = −φ_l at reset [rad].
+      initial_speed: forward hip speed at reset [m/s].
+      observation_noise: None, or (group, sigma, start): Gaussian noise of std `sigma` on the
+        `noise.GROUPS[group]` observables from simulation time `start` [s] on.
+    """
+    self._command = command
+    self.weights = weights
+    self.normalise = bool(normalise)
+    self.forward_threshold = float(forward_threshold)
+    if not 0 <= initial_leg_split < 0.7:
+      raise ValueError(f'initial_leg_split must be in [0, 0.7) rad, got {initial_leg_split!r}')
+    if not math.isfinite(initial_speed):
+      raise ValueError(f'initial_speed must be finite [m/s], got {initial_speed!r}')
+    self._initial_leg_split = float(initial_leg_split)
+    self._initial_speed = float(initial_speed)
+    self._arena = arena if arena is not None else arenas.Flat()
+    self._arena.mjcf_model.option.integrator = 'implicitfast'
+    self._arena.mjcf_model.option.flag.energy = 'enable'  # MuJoCo sums E_t in C every step.
+    self._walker = PassiveBiped(hip_spring=hip_spring)
+    self._arena.attach(self._walker)
+    self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=HOOK_TIMESTEP)
+
+    walker_observables = self._walker.observables.as_dict()
+    for item in walker_observables.values():
+      item.enabled = True
+    self._time = 0.0
+    if observation_noise is not None:
+      group, sigma, start = observation_noise
+      if group not in noise.GROUPS:
+        raise ValueError(f'unknown observation group {group!r}; valid: {sorted(noise.GROUPS)}')
+      corruptor = noise.GaussianNoise(sigma, start, clock=lambda: self._time)
+      for name in noise.GROUPS[group]:
+        getattr(self._walker.observables, name).corruptor = corruptor
+    self._omega_v_observable = observable.Generic(
+        lambda physics: np.array([self._command(physics.time())]))
+    self._omega_v_observable.enabled = True
+    # s_t order of §2.3.1: the walker's 13 states, then the command.
+    prefix = self._walker.mjcf_model.model + '/'
+    self._observables = collections.OrderedDict(
+        (prefix + name, walker_observables[prefix + name]) for name in STATE_NAMES[:-1])
+    self._observables['omega_v'] = self._omega_v_observable
+
+    self.omega_v = 0.0  # the command the current step's action was chosen under.
+    self.last_energy_change = 0.0
+    self.last_reward_terms = {}
+    self._energy = None
+    self._fallen = False
+
+  @property
+  def root_entity(self):
+    return self._arena
+
+  @property
+  def walker(self):
+    return self._walker
+
+  @property
+  def arena(self):
+    return self._arena
+
+  @property
+  def command(self):
+    return self._command
+
+  @property
+  def weights(self):
+    return self._weights
+
+  @weights.setter
+  def weights(self, value):
+    if not isinstance(value, rewards.RewardWeights):
+      raise ValueError(f'weights must be a RewardWeights, got {type(value).__name__}')
+    self._weights = value
+
+  @property
+  def observables(self):
+    """The observables in s_t order (overridden so that flattening the dict in order is s_t)."""
+    return self._observables
+
+  def initialize_episode(self, physics, random_state):
+    self._command.initialize_episode(random_state)
+    self._walker.set_pose(physics, self._initial_leg_split, self._initial_speed)
+    physics.forward()
+    self._energy = float(physics.data.energy.sum())
+    self._time = physics.time()
+    self.omega_v = self._command(self._time)
+    self.last_energy_change = 0.0
+    self._fallen = False
+
+  def before_step(self, physics, action, random_state):
+    action = np.asarray(action, dtype=np.float64)
+    if action.shape != (ACTION_SIZE,):
+      raise ValueError(f'action must have shape ({ACTION_SIZE},), got {action.shape}')
+    if not np.all(np.isfinite(action)):
+      raise ValueError(f'action must be finite, got {action}')
+    self.omega_v = self._command(physics.time())
+    self._walker.apply_action(physics, np.clip(action, -1.0, 1.0), random_state)
+
+  def after_substep(self, physics, random_state):
+    del random_state
+    physics.step(nstep=STEPS_PER_HOOK - 1)
+
+  def after_step(self, physics, random_state):
+    del random_state
+    total = float(physics.data.energy.sum())  # = energy.energies(physics).total, tested.
+    self.last_energy_change = total - self._energy
+    self._energy = total
+    self._time = physics.time()
+    self._fallen = abs(physics.data.qpos[self._pitch_qpos]) > FALL_ANGLE
+
+  def after_compile(self, physics, random_state):
+    del random_state
+    physics.model.opt.timestep = PHYSICS_TIMESTEP
+    qpos, dof = self._walker.joint_addresses(
+        physics, ['root_pitch', 'root_x', 'hip_r', 'hip_l'])
+    self._pitch_qpos = qpos[0]
+    self._x_dof, self._phi_r_dof, self._phi_l_dof = dof[1:]
+
+  def get_reward(self, physics):
+    qvel = physics.data.qvel
+    self.last_reward_terms = rewards.reward_terms(
+        self._weights, self.omega_v, qvel[self._x_dof], self.last_energy_change,
+        qvel[self._phi_r_dof], qvel[self._phi_l_dof], self.forward_threshold)
+    return rewards.support_scale(self.omega_v, self.normalise) * sum(
+        self.last_reward_terms.values())
+
+  def should_terminate_episode(self, physics):
+    del physics
+    return self._fallen
+
+  def get_discount(self, physics):
+    del physics
+    return 0.0 if self._fallen else 1.0
+
+
+class Train(Locomotion):
+  """§2.3.2: ω_v drawn uniformly per episode; reward weights and range settable between episodes."""
+
+  def __init__(self, omega_v_range=curriculum.PAPER.phases[0].omega_v_range,
+               weights=curriculum.PAPER.phases[0].weights, **kwargs):
+    super().__init__(command=commands.Uniform(*omega_v_range), weights=weights, **kwargs)
+
+  def set_phase(self, phase):
+    """Switches to a `curriculum.Phase`: its ω_v range and reward weights, from the next episode."""
+    self.command.set_range(*phase.omega_v_range)
+    self.weights = phase.weights

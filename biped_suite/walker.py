@@ -1,0 +1,196 @@
+"""The passive biped of §2.1 as a composer entity.
+
+The MJCF lives in `xml/passive_biped.xml`; this module adds what the model file cannot say:
+the observables of the paper's state s_t, the initial pose, and the hip-spring option.
+"""
+
+import os
+
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer.observation import observable
+
+
+def _xml_path(filename):
+  """`xml/filename`: inside the installed package, or beside it in a source checkout."""
+  here = os.path.dirname(os.path.abspath(__file__))
+  for folder in (os.path.join(here, 'xml'), os.path.join(here, os.pardir, 'xml')):
+    path = os.path.join(folder, filename)
+    if os.path.exists(path):
+      return os.path.normpath(path)
+  raise FileNotFoundError(f'{filename} is neither in {here}/xml nor in the source tree xml/')
+
+
+XML_PATH = _xml_path('passive_biped.xml')
+
+LEG_LENGTH = 0.8          # l, hip axis to sole at h = d = 0 [m].
+FOOT_RADIUS = LEG_LENGTH / 3  # r, radius of the arc-shaped foot [m].
+FOOT_SPHERE_RADIUS = 0.012    # radius of each of the 20 spheres that make the arc [m].
+ACTUATOR_FORCE = 600.0    # F, the largest force of each linear actuator [N].
+K_HIP = 25.0              # hip torsional spring [N·m/rad].
+C_HIP = 2.0               # hip torsional damper [N·m·s/rad].
+LEGS = ('r', 'l')
+HIP_SPRINGS = ('leg_to_hip', 'leg_to_leg')
+
+def standing_height(phi):
+  """Hip height [m] at which an arc foot at leg angle `phi` [rad] touches flat ground (h = d = 0)."""
+  return (LEG_LENGTH - FOOT_RADIUS) * np.cos(phi) + FOOT_RADIUS
+
+
+class PassiveBiped(composer.Entity):
+  """The underactuated biped: passive spring-loaded hips, one linear actuator per leg."""
+
+  def _build(self, name='passive_biped', hip_spring='leg_to_hip'):
+    """Builds the walker.
+
+    Args:
+      name: the MJCF model name, the prefix of every element in the compiled model.
+      hip_spring: 'leg_to_hip' puts k_hip, c_hip between each leg and the hip segment (the
+        default; it keeps the unactuated hip segment upright); 'leg_to_leg' puts them on a fixed
+        tendon on phi_r - phi_l instead.
+    """
+    if hip_spring not in HIP_SPRINGS:
+      raise ValueError(f'hip_spring must be one of {HIP_SPRINGS}, got {hip_spring!r}')
+    self._mjcf_root = mjcf.from_path(XML_PATH)
+    self._mjcf_root.model = name
+    self.hip_spring = hip_spring
+    self._actuators = tuple(self._mjcf_root.find_all('actuator'))
+    if hip_spring == 'leg_to_leg':
+      hip_default = self._mjcf_root.find('default', 'hip')
+      hip_default.joint.stiffness = 0
+      hip_default.joint.damping = 0
+      tendon = self._mjcf_root.tendon.add('fixed', name='hip_spring', stiffness=K_HIP,
+                                          damping=C_HIP, springlength=[0, 0])
+      tendon.add('joint', joint='hip_r', coef=1)
+      tendon.add('joint', joint='hip_l', coef=-1)
+
+  def _build_observables(self):
+    return PassiveBipedObservables(self)
+
+  @property
+  def mjcf_model(self):
+    return self._mjcf_root
+
+  @property
+  def actuators(self):
+    return self._actuators
+
+  @property
+  def root_body(self):
+    return self._mjcf_root.find('body', 'hip')
+
+  def joint(self, name):
+    return self._mjcf_root.find('joint', name)
+
+  def foot_geoms(self, leg):
+    """The sphere geoms of foot `leg` ('r' or 'l')."""
+    return tuple(self._mjcf_root.find('body', f'foot_{leg}').find_all('geom'))
+
+  def joint_addresses(self, physics, names):
+    """(qpos addresses, qvel addresses) of the joints `names` in the compiled model."""
+    joints = [self.joint(name) for name in names]
+    bound = physics.bind(joints)
+    return np.asarray(bound.qposadr), np.asarray(bound.dofadr)
+
+  def set_pose(self, physics, phi_split, speed):
+    """Puts the walker in its initial state.
+
+    Both legs at h = d = w = 0, legs split symmetrically by `phi_split` [rad] (right leg forward),
+    the hip upright at the height where both feet touch flat ground, moving forward at `speed`
+    [m/s].
+    """
+    values = {
+        'root_x': 0.0, 'root_z': standing_height(phi_split) + 1e-3, 'root_pitch': 0.0,
+        'hip_r': phi_split, 'hip_l': -phi_split,
+    }
+    physics.bind(self._mjcf_root.find_all('joint')).qpos = 0.0
+    physics.bind(self._mjcf_root.find_all('joint')).qvel = 0.0
+    for name, value in values.items():
+      physics.bind(self.joint(name)).qpos = value
+    physics.bind(self.joint('root_x')).qvel = speed
+
+  def apply_action(self, physics, action, random_state):
+    del random_state
+    physics.bind(self.actuators).ctrl = action
+
+
+class PassiveBipedObservables(composer.Observables):
+  """The walker's part of s_t: one observable per state variable, each of shape (1,)."""
+
+  def _reader(self, joint_name, field):
+    """An observable of one joint's `field` ('qpos' or 'qvel'), shape (1,)."""
+    cache = [None, 0]  # compiled MjModel, address in it
+
+    def read(physics):
+      model = physics.model.ptr
+      if cache[0] is not model:
+        qposadr, dofadr = self._entity.joint_addresses(physics, [joint_name])
+        cache[:] = [model, (qposadr if field == 'qpos' else dofadr)[0]]
+      i = cache[1]
+      return getattr(physics.data.ptr, field)[i:i + 1].copy()
+    return observable.Generic(read)
+
+  @composer.observable
+  def x_dot(self):
+    """Horizontal hip velocity [m/s]."""
+    return self._reader('root_x', 'qvel')
+
+  @composer.observable
+  def theta(self):
+    """Hip segment pitch [rad], positive leaning forward."""
+    return self._reader('root_pitch', 'qpos')
+
+  @composer.observable
+  def theta_dot(self):
+    """Hip segment pitch rate [rad/s]."""
+    return self._reader('root_pitch', 'qvel')
+
+  @composer.observable
+  def h_r(self):
+    """Right thigh displacement along the leg [m], positive extending the leg."""
+    return self._reader('thigh_slide_r', 'qpos')
+
+  @composer.observable
+  def h_r_dot(self):
+    """Right thigh displacement rate [m/s]."""
+    return self._reader('thigh_slide_r', 'qvel')
+
+  @composer.observable
+  def h_l(self):
+    """Left thigh displacement along the leg [m], positive extending the leg."""
+    return self._reader('thigh_slide_l', 'qpos')
+
+  @composer.observable
+  def h_l_dot(self):
+    """Left thigh displacement rate [m/s]."""
+    return self._reader('thigh_slide_l', 'qvel')
+
+  @composer.observable
+  def phi_r(self):
+    """Right leg angle to the hip segment [rad], positive with the foot forward."""
+    return self._reader('hip_r', 'qpos')
+
+  @composer.observable
+  def phi_r_dot(self):
+    """Right leg angular rate [rad/s]."""
+    return self._reader('hip_r', 'qvel')
+
+  @composer.observable
+  def phi_l(self):
+    """Left leg angle to the hip segment [rad], positive with the foot forward."""
+    return self._reader('hip_l', 'qpos')
+
+  @composer.observable
+  def phi_l_dot(self):
+    """Left leg angular rate [rad/s]."""
+    return self._reader('hip_l', 'qvel')
+
+  @composer.observable
+  def d_r_dot(self):
+    """Right leg contraction rate [m/s], positive shortening."""
+    return self._reader('contraction_r', 'qvel')
+
+  @composer.observable
+  def d_l_dot(self):
+    """Left leg contraction rate [m/s], positive shortening."""
+    return self._reader('contraction_l', 'qvel')

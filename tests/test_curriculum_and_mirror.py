@@ -1,0 +1,85 @@
+"""Table 2 as data, the phase schedule, and the mirror maps Ψ_o, Ψ_a."""
+
+import numpy as np
+import pytest
+
+import biped_suite
+from biped_suite import commands, curriculum, rewards
+
+
+def test_table_2_values():
+  lp1, lp2, lp3 = curriculum.PAPER.phases
+  assert [p.name for p in curriculum.PAPER.phases] == ['LP1', 'LP2', 'LP3']
+  assert [p.end_step for p in curriculum.PAPER.phases] == [500_000, 3_000_000, 10_000_000]
+  assert [p.omega_v_range for p in (lp1, lp2, lp3)] == [(0.0, 1.0), (0.0, 1.0), (0.0, 2.5)]
+  assert lp1.weights == rewards.RewardWeights(0.06, 0.2, 0.0, 1.0, 1.0, 0.5)
+  assert lp2.weights == lp3.weights == rewards.RewardWeights(0.2, 0.2, 0.15, 1.0, 1.0, 0.5)
+
+
+def test_phase_at_and_scaling():
+  phase = curriculum.PAPER.phase_at
+  assert [phase(s).name for s in (0, 499_999, 500_000, 2_999_999, 3_000_000, 12_000_000)] == [
+      'LP1', 'LP1', 'LP2', 'LP2', 'LP3', 'LP3']
+  # Scaled to 1M steps: LP1 to 50k, LP2 to 300k.
+  assert [phase(s, 1_000_000).name for s in (49_999, 50_000, 299_999, 300_000)] == [
+      'LP1', 'LP2', 'LP2', 'LP3']
+  with pytest.raises(ValueError):
+    phase(-1)
+
+
+def test_ablations_of_figure_13():
+  without_lp1 = curriculum.PAPER.without('LP1')
+  assert without_lp1.names == ('LP2', 'LP3') and without_lp1.phase_at(0).name == 'LP2'
+  without_lp2 = curriculum.PAPER.without('LP2')
+  assert without_lp2.phase_at(600_000).name == 'LP3'
+  assert curriculum.PAPER.without('LP3').total_steps == 10_000_000
+  fixed = curriculum.PAPER.with_omega_v_range((1.5, 2.5), ('LP1', 'LP2'))
+  assert [p.omega_v_range for p in fixed.phases] == [(1.5, 2.5), (1.5, 2.5), (0.0, 2.5)]
+  with pytest.raises(ValueError, match='LP4'):
+    curriculum.PAPER.without('LP4')
+  with pytest.raises(ValueError, match='low <= high'):
+    curriculum.PAPER.with_omega_v_range((2.0, 1.0), ('LP1',))
+
+
+def test_bad_curricula_and_weights_are_rejected():
+  with pytest.raises(ValueError, match='increasing'):
+    curriculum.Curriculum(curriculum.PAPER.phases[::-1])
+  with pytest.raises(ValueError, match='at least one'):
+    curriculum.Curriculum(())
+  with pytest.raises(ValueError, match='omega_E'):
+    rewards.RewardWeights(-0.1, 0.2, 0.0, 1.0, 1.0, 0.5)
+  with pytest.raises(ValueError, match='C3'):
+    rewards.RewardWeights(0.1, 0.2, 0.0, 1.0, 1.0, float('nan'))
+
+
+def test_commands_validate_their_values():
+  with pytest.raises(ValueError):
+    commands.Constant(-1.0)
+  with pytest.raises(ValueError, match='decrease'):
+    commands.Schedule([(1.0, 0.0), (0.5, 2.5)])
+  with pytest.raises(ValueError, match='low <= high'):
+    commands.Uniform(2.0, 1.0)
+  ramp = commands.Schedule.ramp(0.0, 2.5, ramp_start=1.0, ramp_duration=0.6)
+  assert [ramp(t) for t in (0.0, 1.0, 1.3, 1.6, 9.0)] == pytest.approx([0, 0, 1.25, 2.5, 2.5])
+
+
+def test_mirror_maps_exchange_legs_and_are_involutions():
+  state = np.arange(14.0)
+  mirrored = biped_suite.mirror_observation(state)
+  names = biped_suite.STATE_NAMES
+  assert mirrored[names.index('h_r')] == state[names.index('h_l')]
+  assert mirrored[names.index('phi_l_dot')] == state[names.index('phi_r_dot')]
+  assert mirrored[names.index('d_r_dot')] == state[names.index('d_l_dot')]
+  for shared in ('x_dot', 'theta', 'theta_dot', 'omega_v'):
+    assert mirrored[names.index(shared)] == state[names.index(shared)]
+  batch = np.random.RandomState(0).normal(size=(5, 14))
+  np.testing.assert_array_equal(biped_suite.mirror_observation(
+      biped_suite.mirror_observation(batch)), batch)
+  actions = np.random.RandomState(1).uniform(-1, 1, (5, 2))
+  np.testing.assert_array_equal(biped_suite.mirror_action(actions), actions[:, ::-1])
+  np.testing.assert_array_equal(
+      biped_suite.mirror_action(biped_suite.mirror_action(actions)), actions)
+  with pytest.raises(ValueError, match='14'):
+    biped_suite.mirror_observation(np.zeros(13))
+  with pytest.raises(ValueError, match='2'):
+    biped_suite.mirror_action(np.zeros(3))

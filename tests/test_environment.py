@@ -1,0 +1,307 @@
+"""The composer environment: observations, reward terms, energy, episodes, bad input."""
+
+import logging
+
+import dm_env
+import mujoco
+import numpy as np
+import pytest
+
+import biped_suite
+from biped_suite import curriculum, suite, tasks
+
+PREFIX = 'passive_biped/'
+
+
+@pytest.fixture
+def env():
+  environment = suite.load('passive_biped', 'walk', task_kwargs={'random': 0})
+  environment.reset()
+  yield environment
+  environment.close()
+
+
+def test_observation_is_s_t_in_the_papers_order(env):
+  time_step = env.reset()
+  names = [biped_suite.observation.key_name(k) for k in time_step.observation]
+  assert names == list(biped_suite.STATE_NAMES)
+  assert all(v.shape == (1,) for v in time_step.observation.values())
+  state = biped_suite.flatten(time_step.observation)
+  assert state.shape == (14,)
+  np.testing.assert_array_equal(state, np.concatenate(list(time_step.observation.values())))
+  # Initial state: legs split ±0.2 rad, at rest, ω_v = 0.
+  assert state[7] == pytest.approx(0.2) and state[9] == pytest.approx(-0.2)
+  assert state[13] == 0.0
+  spec = env.observation_spec()
+  assert list(spec) == list(time_step.observation)
+
+
+def test_flatten_rejects_incomplete_observations():
+  with pytest.raises(ValueError, match='lacks'):
+    biped_suite.flatten({'x_dot': np.zeros(1)})
+  full = {name: np.zeros(1) for name in biped_suite.STATE_NAMES}
+  full['theta'] = np.zeros(2)
+  with pytest.raises(ValueError, match='scalar'):
+    biped_suite.flatten(full)
+
+
+def test_observables_read_the_named_joints(env):
+  physics = env.physics
+  env.step(np.array([0.5, -0.3]))
+  state = biped_suite.flatten(env.step(np.array([0.5, -0.3])).observation)
+  qpos, qvel = physics.named.data.qpos, physics.named.data.qvel
+  expected = [qvel[PREFIX + 'root_x'], qpos[PREFIX + 'root_pitch'], qvel[PREFIX + 'root_pitch'],
+              qpos[PREFIX + 'thigh_slide_r'], qvel[PREFIX + 'thigh_slide_r'],
+              qpos[PREFIX + 'thigh_slide_l'], qvel[PREFIX + 'thigh_slide_l'],
+              qpos[PREFIX + 'hip_r'], qvel[PREFIX + 'hip_r'], qpos[PREFIX + 'hip_l'],
+              qvel[PREFIX + 'hip_l'], qvel[PREFIX + 'contraction_r'],
+              qvel[PREFIX + 'contraction_l'], [0.0]]
+  np.testing.assert_allclose(state, np.concatenate(expected))
+
+
+def _set_velocities_and_reward(env, x_dot, phi_r_dot, phi_l_dot, energy_change):
+  """The task's reward for a hand-set state with a given E_t − E_{t−1}."""
+  physics, task = env.physics, env.task
+  physics.named.data.qvel[PREFIX + 'root_x'] = x_dot
+  physics.named.data.qvel[PREFIX + 'hip_r'] = phi_r_dot
+  physics.named.data.qvel[PREFIX + 'hip_l'] = phi_l_dot
+  task.last_energy_change = energy_change
+  return task.get_reward(physics)
+
+
+@pytest.mark.parametrize('omega_v', [0.0, 1.0, 2.5])
+def test_reward_terms_on_hand_set_states(omega_v):
+  w = curriculum.PAPER.phases[-1].weights  # ω_E 0.2, ω_l 0.2, C1 1, C2 1, C3 0.5
+  env = suite.load('passive_biped', 'train', task_kwargs={'omega_v_range': (omega_v, omega_v),
+                                                          'weights': w})
+  env.reset()
+  env.task.before_step(env.physics, np.zeros(2), env.random_state)
+  scale = 1 / (1 + omega_v)
+  # Forward at 1.2 m/s, legs opening at 0.3 rad/s (below C3), energy up 2 J.
+  r = _set_velocities_and_reward(env, 1.2, 0.2, -0.1, 2.0)
+  assert r == pytest.approx(scale * (-0.2 * 2.0 + omega_v * 1.2 + 0.0 + 1.0 + 0.2 * 0.3))
+  # Backward: f_forward = −C1; leg rate capped at C3 = 0.5; energy down 3 J counts as |−3|.
+  r = _set_velocities_and_reward(env, -0.4, 2.0, -1.0, -3.0)
+  assert r == pytest.approx(scale * (-0.2 * 3.0 - omega_v * 0.4 - 1.0 + 1.0 + 0.2 * 0.5))
+  terms = env.task.last_reward_terms
+  assert terms == pytest.approx({'energy': -0.6, 'velocity': -0.4 * omega_v, 'forward': -1.0,
+                                 'alive': 1.0, 'leg': 0.1})
+
+
+def test_reward_without_normalisation_and_with_forward_threshold():
+  w = curriculum.PAPER.phases[-1].weights
+  env = suite.load('passive_biped', 'train', task_kwargs={
+      'omega_v_range': (2.0, 2.0), 'weights': w, 'normalise': False, 'forward_threshold': 0.3})
+  env.reset()
+  env.task.before_step(env.physics, np.zeros(2), env.random_state)
+  # 0.2 m/s is forward but below the threshold: f_forward = −C1; no 1/(1+ω_v).
+  r = _set_velocities_and_reward(env, 0.2, 0.0, 0.0, 0.0)
+  assert r == pytest.approx(2.0 * 0.2 - 1.0 + 1.0)
+
+
+def test_energy_matches_mujoco_and_hand_computed_springs(env):
+  physics = env.physics
+  rng = np.random.RandomState(1)
+  for _ in range(100):
+    env.step(rng.uniform(-1, 1, 2))
+    e = biped_suite.energies(physics)
+    assert e.total == pytest.approx(physics.data.energy.sum(), rel=1e-9, abs=1e-9)
+    assert e.kinetic == pytest.approx(physics.data.energy[1], rel=1e-9, abs=1e-9)
+    assert e.total == pytest.approx(e.kinetic + e.potential + e.elastic)
+  # Springs alone: displace k3 by 1 cm, wobbling mass by 2 cm, hip by 0.1 rad, at rest.
+  with physics.reset_context():
+    physics.named.data.qpos[PREFIX + 'root_z'] = 2.0
+    physics.named.data.qpos[PREFIX + 'contraction_r'] = 0.01
+    physics.named.data.qpos[PREFIX + 'wobble_r'] = 0.02
+    physics.named.data.qpos[PREFIX + 'hip_l'] = 0.1
+  expected = (0.5 * 10000 * 0.01**2 + 0.5 * 6000 * 0.02**2 + 0.5 * 6000 * (0.01 - 0.02)**2
+              + 0.5 * 25 * 0.1**2)
+  e = biped_suite.energies(physics)
+  assert e.elastic == pytest.approx(expected)
+  assert e.kinetic == 0.0
+  # m·g·z for every body: the hip at z = 2 m, the rest below it.
+  assert e.potential == pytest.approx(-physics.model.body_mass @ physics.data.xipos[:, 2] * -9.81)
+
+
+def test_the_episode_ends_with_discount_zero_when_the_hip_tilts_past_1_4_rad(env):
+  physics = env.physics
+  physics.named.data.qpos[PREFIX + 'root_pitch'] = 1.45
+  time_step = env.step(np.zeros(2))
+  assert time_step.step_type == dm_env.StepType.LAST
+  assert time_step.discount == 0.0
+  assert env.step(np.zeros(2)).first()  # the next step resets, as in dm_control
+
+
+def test_the_time_limit_ends_with_discount_one():
+  env = suite.load('passive_biped', 'walk', environment_kwargs={'time_limit': 0.05})
+  env.reset()
+  steps = [env.step(np.array([0.3, 0.3])) for _ in range(5)]
+  assert [t.last() for t in steps] == [False] * 4 + [True]
+  assert steps[-1].discount == 1.0
+  assert env.physics.time() == pytest.approx(0.05)
+
+
+def test_default_episode_is_1000_control_steps_of_10_ms(env):
+  assert env.control_timestep() == pytest.approx(0.01)
+  assert env.physics.timestep() == pytest.approx(0.001)
+  start = env.physics.time()
+  env.step(np.zeros(2))
+  assert env.physics.time() - start == pytest.approx(0.01)  # ten 1 ms physics steps
+
+
+def rollout(seed, task='train', steps=60):
+  env = suite.load('passive_biped', task, task_kwargs={'random': seed})
+  states = [biped_suite.flatten(env.reset().observation)]
+  rng = np.random.RandomState(7)
+  for _ in range(steps):
+    states.append(biped_suite.flatten(env.step(rng.uniform(-1, 1, 2)).observation))
+  return np.array(states)
+
+
+def test_the_same_seed_gives_the_same_episode():
+  np.testing.assert_array_equal(rollout(3), rollout(3))
+  assert rollout(3)[0, 13] != rollout(4)[0, 13]  # ω_v is drawn from the seed
+
+
+@pytest.mark.parametrize('task', sorted(suite.TASKS_BY_DOMAIN['passive_biped']))
+def test_every_task_loads_and_steps(task):
+  env = suite.load('passive_biped', task)
+  time_step = env.reset()
+  assert time_step.first()
+  for _ in range(20):
+    time_step = env.step(np.array([0.4, 0.4]))
+  assert biped_suite.flatten(time_step.observation).shape == (14,)
+  assert np.isfinite(time_step.reward)
+  assert env.action_spec().shape == (2,)
+
+
+def test_all_tasks_and_domains_are_listed():
+  assert set(suite.ALL_TASKS) == {('passive_biped', name) for name in (
+      'walk', 'run', 'transition', 'stepped_terrain', 'noise_injection', 'train')}
+
+
+def test_commands_of_walk_run_and_transition():
+  assert rollout(0, 'walk', 1)[:, 13].tolist() == [0.0, 0.0]
+  assert rollout(0, 'run', 1)[:, 13].tolist() == [2.5, 2.5]
+  env = suite.load('passive_biped', 'transition', task_kwargs={'ramp_start': 0.1},
+                   environment_kwargs={'time_limit': 1.0})
+  env.reset()
+  commands = [biped_suite.flatten(env.step(np.zeros(2)).observation)[13] for _ in range(100)]
+  assert commands[8] == 0.0                       # t = 0.09 s
+  assert commands[39] == pytest.approx(1.25)      # t = 0.40 s, half-way up the 0.6 s ramp
+  assert commands[-1] == pytest.approx(2.5)
+
+
+def test_unknown_names_and_kwargs_are_value_errors_that_list_the_valid_ones():
+  with pytest.raises(ValueError, match='passive_biped'):
+    suite.load('cheetah', 'walk')
+  with pytest.raises(ValueError, match="'run'"):
+    suite.load('passive_biped', 'sprint')
+  with pytest.raises(ValueError, match='step_height'):
+    suite.load('passive_biped', 'stepped_terrain', task_kwargs={'step_hieght': 0.01})
+  with pytest.raises(ValueError, match='time_limit'):
+    suite.load('passive_biped', 'walk', environment_kwargs={'n_steps': 3})
+  with pytest.raises(ValueError, match='gait'):
+    suite.load('passive_biped', 'noise_injection', task_kwargs={'gait': 'hop'})
+  with pytest.raises(ValueError, match='observation'):
+    suite.load('passive_biped', 'noise_injection', task_kwargs={'observation': 'z'})
+  with pytest.raises(ValueError, match='step_height'):
+    suite.load('passive_biped', 'stepped_terrain', task_kwargs={'step_height': -0.01})
+  with pytest.raises(ValueError, match='profile'):
+    suite.load('passive_biped', 'transition', task_kwargs={'profile': 'skip'})
+
+
+@pytest.mark.parametrize('action', [[np.nan, 0.0], [0.0, np.inf]])
+def test_non_finite_actions_raise_before_stepping_and_leave_the_env_usable(env, action):
+  env.step(np.array([0.2, 0.2]))
+  before = env.physics.get_state().copy()
+  with pytest.raises(ValueError, match='finite'):
+    env.step(np.array(action))
+  np.testing.assert_array_equal(env.physics.get_state(), before)
+  assert env.step(np.zeros(2)).mid()
+
+
+@pytest.mark.parametrize('action', [np.zeros(3), np.zeros((1, 2)), np.zeros(0)])
+def test_wrong_action_shapes_raise(env, action):
+  with pytest.raises(ValueError, match='shape'):
+    env.step(action)
+  assert env.step(np.zeros(2)).mid()
+
+
+def test_out_of_range_actions_are_clipped(env):
+  env.step(np.array([3.0, -7.0]))
+  np.testing.assert_array_equal(env.physics.data.ctrl, [1.0, -1.0])
+  np.testing.assert_allclose(biped_suite.actuator_forces(env.physics), [600.0, -600.0])
+
+
+def test_physics_divergence_ends_the_episode_with_a_warning(env, caplog):
+  env.physics.named.data.qvel[PREFIX + 'root_x'] = np.nan
+  with caplog.at_level(logging.WARNING):
+    time_step = env.step(np.zeros(2))
+  assert time_step.last() and time_step.discount == 0.0
+  assert any('Physics state is invalid' in r.getMessage() for r in caplog.records)
+  assert env.step(np.zeros(2)).first()
+
+
+def test_noise_only_on_its_group_after_its_start_and_reproducible():
+  def noisy(seed):
+    env = suite.load('passive_biped', 'noise_injection', task_kwargs={
+        'observation': 'phi', 'gait': 'walk', 'start': 0.05, 'random': seed})
+    clean = suite.load('passive_biped', 'walk')
+    out = []
+    for e in (env, clean):
+      e.reset()
+      out.append(np.array([biped_suite.flatten(e.step(np.full(2, 0.3)).observation)
+                           for _ in range(10)]))
+    return out
+  noisy_a, clean = noisy(0)
+  noisy_b, _ = noisy(0)
+  noisy_c, _ = noisy(1)
+  np.testing.assert_array_equal(noisy_a, noisy_b)
+  assert not np.array_equal(noisy_a, noisy_c)
+  diff = noisy_a - clean
+  phi = [7, 9]
+  others = [i for i in range(14) if i not in phi]
+  np.testing.assert_array_equal(diff[:, others], 0.0)
+  np.testing.assert_array_equal(diff[:4, phi], 0.0)         # t <= 0.04 s: before the noise
+  assert np.all(diff[5:, phi] != 0.0)
+  assert 0.1 < np.std(diff[5:, phi]) < 1.0                  # σ_walk,φ = 0.4433 rad
+
+
+def test_stepped_terrain_rises_by_step_height_every_half_metre():
+  env = suite.load('passive_biped', 'stepped_terrain', task_kwargs={'step_height': 0.01})
+  model = env.physics.model
+  steps = [i for i in range(model.ngeom) if (model.id2name(i, 'geom') or '').startswith('step')]
+  assert len(steps) >= 60  # 30 m of track and more
+  pos, size = model.geom_pos[steps], model.geom_size[steps]
+  np.testing.assert_allclose(np.diff(pos[:, 0]), 0.5)
+  np.testing.assert_allclose(pos[:, 2] + size[:, 2], 0.01 * np.arange(1, len(steps) + 1))
+  assert pos[0, 0] - size[0, 0] == pytest.approx(0.5)
+
+
+def test_foot_contacts_and_thigh_com():
+  env = suite.load('passive_biped', 'walk')
+  env.reset()
+  for _ in range(20):
+    env.step(np.full(2, 0.33))
+  assert biped_suite.foot_contacts(env.physics) == (True, True)
+  com = biped_suite.thigh_com_relative_to_hip(env.physics)
+  assert com.shape == (2, 2)
+  assert np.all(com[:, 1] < -0.1)        # thighs hang below the hip
+  assert com[0, 0] > 0 > com[1, 0]       # right leg forward at reset (φ_r = +0.2)
+  with env.physics.reset_context():
+    env.physics.named.data.qpos[PREFIX + 'root_z'] = 2.0
+  assert biped_suite.foot_contacts(env.physics) == (False, False)
+  np.testing.assert_allclose(biped_suite.h_dot(env.physics), 0.0)
+
+
+def test_train_task_switches_phase_between_episodes():
+  env = suite.load('passive_biped', 'train', task_kwargs={'random': 0})
+  lp3 = curriculum.PAPER.phases[-1]
+  env.task.set_phase(lp3)
+  draws = [biped_suite.flatten(env.reset().observation)[13] for _ in range(30)]
+  assert env.task.weights == lp3.weights
+  assert max(draws) > 1.0 and min(draws) >= 0.0 and max(draws) <= 2.5
+  with pytest.raises(ValueError, match='RewardWeights'):
+    env.task.weights = {'omega_E': 0.2}
+  assert isinstance(env.task, tasks.Train)
