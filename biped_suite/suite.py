@@ -115,7 +115,9 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
   if not time_limit > 0:
     raise ValueError(f'time_limit must be > 0 [s], got {time_limit!r}')
   task = builders[task_name](**task_kwargs)
+  # composer compares the accumulated physics time with the limit; half a physics step of slack
+  # makes a 10 s limit end after exactly 1000 control steps despite rounding.
   return composer.Environment(
-      task, time_limit=time_limit, random_state=random_state,
+      task, time_limit=time_limit - 0.5 * tasks.PHYSICS_TIMESTEP, random_state=random_state,
       recompile_mjcf_every_episode=False, strip_singleton_obs_buffer_dim=True,
       raise_exception_on_physics_error=False)

@@ -141,7 +141,13 @@ def test_the_time_limit_ends_with_discount_one():
   assert env.physics.time() == pytest.approx(0.05)
 
 
-def test_default_episode_is_1000_control_steps_of_10_ms(env):
+def test_default_episode_is_exactly_1000_control_steps(env):
+  env.reset()
+  lasts = [env.step(np.full(2, 0.33)).last() for _ in range(1000)]
+  assert lasts == [False] * 999 + [True]
+
+
+def test_control_step_is_ten_physics_steps_of_1_ms(env):
   assert env.control_timestep() == pytest.approx(0.01)
   assert env.physics.timestep() == pytest.approx(0.001)
   start = env.physics.time()

@@ -1,0 +1,159 @@
+"""The training binary, checkpoints and policy files."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import safetensors.torch
+import torch
+from absl import flags
+from absl.testing import flagsaver
+
+import biped_suite
+from agents import checkpoint, policy, train
+from agents.sac import Actor
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FAST = dict(learning_starts=100, checkpoint_every=150, eval_every=10**9, replay_size=5000,
+            progress_every=0.5)
+
+
+@pytest.fixture(autouse=True, scope='module')
+def parsed_flags():
+  if not flags.FLAGS.is_parsed():
+    flags.FLAGS.mark_as_parsed()
+
+
+def run_in_process(workdir, **overrides):
+  with flagsaver.flagsaver(workdir=str(workdir), **{**FAST, **overrides}):
+    return train.train(flags.FLAGS)
+
+
+@pytest.mark.parametrize('overrides', [
+    dict(symmetry='reward', curriculum='scaled'),   # crosses LP1 -> LP2 -> LP3 in 300 steps
+    dict(symmetry='loss', curriculum='scaled'),
+    dict(symmetry='off', autotune=True),
+    dict(normalise=False, fixed_omega_v_range=['1.5', '2.5']),
+    dict(without_lp1=True, curriculum='scaled', hip_spring='leg_to_leg'),
+    dict(without_lp2=True, curriculum='scaled', forward_threshold=0.2, initial_speed=0.5),
+], ids=lambda d: ','.join(f'{k}={v}' for k, v in d.items()))
+def test_the_binary_runs_with_each_flag_combination(tmp_path, overrides):
+  run_in_process(tmp_path, total_steps=300, **overrides)
+  with open(tmp_path / 'log.csv') as f:
+    header, *rows = f.read().splitlines()
+  assert header.split(',') == list(train.LOG_FIELDS)
+  assert rows and int(rows[-1].split(',')[0]) <= 300
+  phases = {row.split(',')[1] for row in rows}
+  if overrides.get('curriculum') == 'scaled' and not overrides.get('without_lp1'):
+    assert 'LP1' in phases
+  assert (tmp_path / 'checkpoint.pt').exists() and (tmp_path / 'replay.pt').exists()
+  assert policy.load(str(tmp_path / 'policy.safetensors'))(np.zeros(14)).shape == (2,)
+  config = json.loads((tmp_path / 'config.json').read_text())
+  assert config['total_steps'] == 300
+
+
+def test_evaluation_rows_cover_the_three_commands(tmp_path):
+  run_in_process(tmp_path, total_steps=200, eval_every=100)
+  with open(tmp_path / 'eval.csv') as f:
+    rows = f.read().splitlines()[1:]
+  assert [float(r.split(',')[2]) for r in rows[:3]] == [0.0, 1.0, 2.5]
+
+
+def test_resume_refuses_changed_flags_and_refills_a_missing_replay(tmp_path, caplog):
+  run_in_process(tmp_path, total_steps=200)
+  with pytest.raises(ValueError, match='seed'):
+    run_in_process(tmp_path, total_steps=300, resume=True, seed=5)
+  os.remove(tmp_path / 'replay.pt')
+  agent = run_in_process(tmp_path, total_steps=300, resume=True)
+  assert 'refilled replay' in caplog.text
+  state = checkpoint.load(str(tmp_path / 'checkpoint.pt'))
+  assert state['step'] == 300
+  assert agent is not None
+
+
+def binary(workdir, total_steps):
+  args = [sys.executable, '-m', 'agents.train', f'--workdir={workdir}',
+          f'--total_steps={total_steps}', '--learning_starts=100', '--checkpoint_every=100',
+          '--eval_every=1000000', '--replay_size=5000', '--resume']
+  return args
+
+
+def test_kill_then_resume_reproduces_the_uninterrupted_run(tmp_path):
+  straight, killed = tmp_path / 'straight', tmp_path / 'killed'
+  subprocess.run(binary(straight, 900), cwd=ROOT, check=True, capture_output=True)
+  process = subprocess.Popen(binary(killed, 900), cwd=ROOT, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+  deadline = time.time() + 120
+  while not (killed / 'checkpoint.pt').exists() and time.time() < deadline:
+    time.sleep(0.05)
+  process.send_signal(signal.SIGKILL)
+  process.wait()
+  interrupted_at = checkpoint.load(str(killed / 'checkpoint.pt'))['step']
+  assert interrupted_at < 900
+  subprocess.run(binary(killed, 900), cwd=ROOT, check=True, capture_output=True)
+  a = checkpoint.load(str(straight / 'checkpoint.pt'))
+  b = checkpoint.load(str(killed / 'checkpoint.pt'))
+  assert a['step'] == b['step'] == 900
+  for name, tensor in a['agent']['actor'].items():
+    torch.testing.assert_close(b['agent']['actor'][name], tensor, rtol=0, atol=0)
+  for name, tensor in a['agent']['critic'].items():
+    torch.testing.assert_close(b['agent']['critic'][name], tensor, rtol=0, atol=0)
+  rows = lambda d: (d / 'log.csv').read_text().splitlines()
+  strip = lambda lines: [','.join(l.split(',')[:8]) for l in lines]  # drop timings and losses
+  assert strip(rows(straight)) == strip(rows(killed))
+
+
+def test_truncated_or_corrupt_checkpoints_raise_a_clear_error(tmp_path):
+  path = tmp_path / 'checkpoint.pt'
+  checkpoint.save(str(path), {'step': 3, 'weights': torch.ones(1000)})
+  assert checkpoint.load(str(path))['step'] == 3
+  data = path.read_bytes()
+  path.write_bytes(data[:len(data) // 2])
+  with pytest.raises(checkpoint.CheckpointError, match='truncated or corrupt'):
+    checkpoint.load(str(path))
+  path.write_bytes(b'not a checkpoint')
+  with pytest.raises(checkpoint.CheckpointError):
+    checkpoint.load(str(path))
+  with pytest.raises(checkpoint.CheckpointError, match='no checkpoint'):
+    checkpoint.load(str(tmp_path / 'missing.pt'))
+
+
+def test_policy_files_round_trip_and_reject_bad_files(tmp_path):
+  torch.manual_seed(0)
+  actor = Actor(14, 2, 100)
+  path = str(tmp_path / 'p.safetensors')
+  policy.save(path, actor, {'note': 'test'})
+  loaded = policy.load(path)
+  state = np.random.RandomState(0).normal(size=(5, 14))
+  with torch.no_grad():
+    expected = actor(torch.as_tensor(state, dtype=torch.float32)).numpy()
+  np.testing.assert_allclose(loaded(state), expected, rtol=1e-6)
+  assert loaded(state[0]).shape == (2,)
+  meta = json.loads((tmp_path / 'p.json').read_text())
+  assert meta['observation'] == list(biped_suite.STATE_NAMES)
+  assert meta['action_scale_newton'] == 600.0 and meta['config'] == {'note': 'test'}
+
+  with pytest.raises(policy.PolicyFileError, match='no policy file'):
+    policy.load(str(tmp_path / 'missing.safetensors'))
+  (tmp_path / 'p.json').write_text('{not json')
+  with pytest.raises(policy.PolicyFileError, match='sidecar'):
+    policy.load(path)
+  (tmp_path / 'p.json').write_text(json.dumps({**meta, 'observation': ['x']}))
+  with pytest.raises(policy.PolicyFileError, match='not a'):
+    policy.load(path)
+  (tmp_path / 'p.json').write_text(json.dumps(meta))
+  safetensors.torch.save_file({'trunk.0.weight': torch.zeros(3, 3)}, path)
+  with pytest.raises(policy.PolicyFileError, match='not a readable policy'):
+    policy.load(path)
+
+
+def test_builtin_policies():
+  assert np.all(policy.load('zero')(np.ones((3, 14))) == 0)
+  a = policy.load('random', seed=1)(np.ones((4, 14)))
+  assert a.shape == (4, 2) and np.all(np.abs(a) <= 1) and np.std(a) > 0
+  np.testing.assert_array_equal(policy.load('random', seed=1)(np.ones((4, 14))), a)
