@@ -4,6 +4,12 @@ Actor: tanh-squashed Gaussian, two hidden layers of 100 units. Critics: twin Q n
 same size, fused into one batched network (one `baddbmm` per layer for both), with
 Polyak-averaged targets. Fixed temperature α = 0.2 by default, automatic tuning as an option.
 The symmetry term of Eq. 7 is here too: as a reward (`f_sym`) or as an actor loss (Yu et al.).
+
+Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser bookkeeping) costs
+twice the arithmetic. So `update` writes the backward pass out by hand (it is a few matrix
+products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam and
+the Polyak average as a handful of vector operations on it. `tests/test_sac.py` checks each
+gradient against autograd on the same batch and noise.
 """
 
 import dataclasses
@@ -13,6 +19,7 @@ import torch
 from torch import nn
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+HALF_LOG_TWO_PI = 0.5 * math.log(2 * math.pi)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,14 +63,20 @@ class Actor(nn.Module):
     return action, squashed_log_prob(pre_tanh, mean, log_std)
 
 
-def squashed_log_prob(pre_tanh, mean, log_std):
-  """log π of tanh(pre_tanh) for pre_tanh ~ N(mean, exp(log_std)²), summed over dimensions.
+def relu_backward(grad, output):
+  """grad where the ReLU's `output` is positive, else 0 (autograd's own fused kernel)."""
+  return torch.ops.aten.threshold_backward(grad, output, 0.0)
 
-  Uses log(1 − tanh(u)²) = 2·(log 2 − u − softplus(−2u)), stable for large |u|.
-  """
-  gaussian = -0.5 * ((pre_tanh - mean) / log_std.exp())**2 - log_std - 0.5 * math.log(2 * math.pi)
-  correction = 2.0 * (math.log(2.0) - pre_tanh - nn.functional.softplus(-2.0 * pre_tanh))
-  return (gaussian - correction).sum(-1)
+
+def log_one_minus_tanh_squared(u):
+  """log(1 − tanh(u)²) = 2·(log 2 − u − softplus(−2u)), stable for large |u|."""
+  return 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))
+
+
+def squashed_log_prob(pre_tanh, mean, log_std):
+  """log π of tanh(pre_tanh) for pre_tanh ~ N(mean, exp(log_std)²), summed over dimensions."""
+  gaussian = -0.5 * ((pre_tanh - mean) / log_std.exp())**2 - log_std - HALF_LOG_TWO_PI
+  return (gaussian - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
 
 
 class TwinQ(nn.Module):
@@ -79,17 +92,37 @@ class TwinQ(nn.Module):
       self.weights.append(nn.Parameter(torch.stack([l.weight.T.detach() for l in layers])))
       self.biases.append(nn.Parameter(torch.stack([l.bias[None].detach() for l in layers])))
 
-  def forward(self, obs, action, detach_weights=False):
-    """(2, batch) Q values; with `detach_weights`, gradients reach the inputs only."""
+  def forward(self, obs, action):
+    """(2, batch) Q values."""
+    return self.activations(obs, action)[-1].squeeze(-1)
+
+  def activations(self, obs, action):
+    """[input (2, B, in), hidden 1, hidden 2, Q (2, B, 1)], kept for the backward pass."""
     x = torch.cat([obs, action], dim=-1).expand(len(self.weights[0]), -1, -1)
+    out = [x]
     last = len(self.weights) - 1
     for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-      if detach_weights:
-        w, b = w.detach(), b.detach()
       x = torch.baddbmm(b, x, w)
-      if i < last:
-        x = torch.relu(x)
-    return x.squeeze(-1)
+      out.append(x.relu_() if i < last else x)
+    return out
+
+  def backward(self, activations, grad_q, grads, weight_rows):
+    """Backpropagates dL/dQ (2, B) to the input (B, in).
+
+    Fills `grads` (in `parameters()` order: the weights, then the biases) with the gradient
+    of the loss on the first `weight_rows` rows only.
+    """
+    upstream = grad_q.unsqueeze(-1)
+    n = len(self.weights)
+    for i in reversed(range(n)):
+      below = activations[i]
+      rows = upstream[:, :weight_rows]
+      torch.bmm(below[:, :weight_rows].transpose(1, 2), rows, out=grads[i])
+      torch.sum(rows, 1, keepdim=True, out=grads[n + i])
+      upstream = torch.bmm(upstream, self.weights[i].transpose(1, 2))
+      if i > 0:
+        upstream = relu_backward(upstream, below)
+    return upstream.sum(0)  # dL/d[obs, action], (B, in)
 
 
 def mirror_deviation(actor, obs, mirror_obs_index, mirror_action_index):
@@ -99,8 +132,55 @@ def mirror_deviation(actor, obs, mirror_obs_index, mirror_action_index):
   return ((action - mirrored[:, mirror_action_index])**2).sum(-1)
 
 
+class FlatParameters:
+  """Re-homes the parameters of `modules` into one flat tensor, with a flat gradient beside it.
+
+  Each parameter becomes a view of `data`; `grads` are the matching views of `grad`.
+  """
+
+  def __init__(self, *modules):
+    params = [p for m in modules for p in m.parameters()]
+    self.data = torch.cat([p.detach().reshape(-1) for p in params])
+    self.grad = torch.zeros_like(self.data)
+    self.grads = []
+    offset = 0
+    for p in params:
+      n = p.numel()
+      p.data = self.data[offset:offset + n].view_as(p)
+      self.grads.append(self.grad[offset:offset + n].view_as(p))
+      offset += n
+
+
+class Adam:
+  """Adam (Kingma & Ba, 2015) on one flat tensor, as torch.optim.Adam computes it."""
+
+  def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8):
+    """Args: `params`, a flat tensor updated in place; `lr`, a float or a tensor like it."""
+    self.params, self.lr, self.betas, self.eps = params, lr, betas, eps
+    self.exp_avg = torch.zeros_like(params)
+    self.exp_avg_sq = torch.zeros_like(params)
+    self.steps = 0
+
+  def step(self, grad):
+    beta1, beta2 = self.betas
+    self.steps += 1
+    self.exp_avg.lerp_(grad, 1 - beta1)
+    self.exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+    denom = (self.exp_avg_sq.sqrt() / math.sqrt(1 - beta2**self.steps)).add_(self.eps)
+    self.params.sub_(self.lr / (1 - beta1**self.steps) * self.exp_avg / denom)
+
+  def state_dict(self):
+    return {'exp_avg': self.exp_avg.clone(), 'exp_avg_sq': self.exp_avg_sq.clone(),
+            'steps': self.steps}
+
+  def load_state_dict(self, state):
+    self.exp_avg.copy_(state['exp_avg'])
+    self.exp_avg_sq.copy_(state['exp_avg_sq'])
+    self.steps = int(state['steps'])
+
+
 class SAC:
-  """The learner: networks, optimisers and one `update` per environment step."""
+  """The learner: networks, optimiser and one `update` per environment step."""
 
   def __init__(self, obs_size, action_size, config=Config(), mirror=None):
     """Args: `mirror` = (observation permutation, action permutation), needed for symmetry."""
@@ -108,27 +188,31 @@ class SAC:
     self.actor = Actor(obs_size, action_size, config.hidden)
     self.critic = TwinQ(obs_size, action_size, config.hidden)
     self.critic_target = TwinQ(obs_size, action_size, config.hidden)
-    self.critic_target.load_state_dict(self.critic.state_dict())
-    self.critic_target.requires_grad_(False)
-    self.log_alpha = torch.tensor(math.log(config.alpha), requires_grad=config.autotune)
+    self.params = FlatParameters(self.actor, self.critic)
+    self.target_params = FlatParameters(self.critic_target)
+    self.target_params.data.copy_(self.params.data[self._actor_size:])
+    for module in (self.actor, self.critic, self.critic_target):
+      module.requires_grad_(False)
+    lr = torch.full_like(self.params.data, config.critic_lr)
+    lr[:self._actor_size] = config.actor_lr
+    self.optimizer = Adam(self.params.data, lr)
+    self.log_alpha = torch.tensor([math.log(config.alpha)])
+    self.alpha_optimizer = Adam(self.log_alpha, config.alpha_lr) if config.autotune else None
     self.target_entropy = -float(action_size)
-    self.optimizer = torch.optim.Adam([
-        {'params': self.actor.parameters(), 'lr': config.actor_lr},
-        {'params': self.critic.parameters(), 'lr': config.critic_lr}], fused=True)
-    self.alpha_optimizer = (torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
-                            if config.autotune else None)
     if mirror is not None:
       mirror = tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror)
     self.mirror = mirror
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
-    self._critic_params = list(self.critic.parameters())
-    self._target_params = list(self.critic_target.parameters())
+
+  @property
+  def _actor_size(self):
+    return sum(p.numel() for p in self.actor.parameters())
 
   @property
   def alpha(self):
-    return self.log_alpha.detach().exp()
+    return self.log_alpha.exp()[0]
 
   @torch.no_grad()
   def act(self, obs, deterministic=False):
@@ -140,52 +224,93 @@ class SAC:
     """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|², per row of `obs`."""
     return -mirror_deviation(self.actor, obs, *self.mirror)
 
-  def losses(self, obs, action, reward, next_obs, discount):
-    """Critic and actor losses from one actor pass over [obs; next_obs].
+  @torch.no_grad()
+  def gradients(self, obs, action, reward, next_obs, discount):
+    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ; returns the losses.
 
-    Critic: soft Bellman error of both critics, bootstrapping with γ·discount. Actor:
-    E[α·log π(a|s) − min Q(s, a)] through critics whose weights are detached, so one backward
-    pass gives both gradients (the simultaneous update of Haarnoja et al., 2018, Alg. 1), plus
-    ω_s times the mirror loss when configured.
+    Critic loss: Σ_k mean (Q_k(s, a) − y)², y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')).
+    Actor loss: mean(α log π(ã|s) − min_k Q_k(s, ã)), ã ~ π(·|s), through critics held fixed
+    (the simultaneous update of Haarnoja et al., 2018, Alg. 1), plus ω_s times the mean mirror
+    deviation when `symmetry_loss_weight` is set. One actor pass serves [s; Ψ_o(s); s'].
     """
     batch = len(obs)
-    new_action, log_prob = self.actor.sample(torch.cat([obs, next_obs]))
-    with torch.no_grad():
-      next_q = self.critic_target(next_obs, new_action[batch:]).min(0).values
-      target = reward + self.config.gamma * discount * (
-          next_q - self.alpha * log_prob[batch:])
-    q = self.critic(obs, action)
-    critic_loss = ((q - target)**2).mean(1).sum()
-    log_prob = log_prob[:batch]
-    q_new = self.critic(obs, new_action[:batch], detach_weights=True).min(0).values
-    actor_loss = (self.alpha * log_prob - q_new).mean()
-    if self.symmetry_loss_weight:
-      actor_loss = actor_loss + self.symmetry_loss_weight * mirror_deviation(
-          self.actor, obs, *self.mirror).mean()
-    return critic_loss, actor_loss, q, log_prob
+    symmetric = bool(self.symmetry_loss_weight)
+    rows = [obs, obs[:, self.mirror[0]]] if symmetric else [obs]
+    n_grad = len(rows) * batch  # rows whose actor outputs get gradients
+    layers = [self.actor.trunk[0], self.actor.trunk[2], self.actor.head]
+    x = [torch.cat(rows + [next_obs])]
+    for i, layer in enumerate(layers):
+      y = torch.addmm(layer.bias, x[-1], layer.weight.t())
+      x.append(y.relu_() if i < 2 else y)
+    mean, raw_log_std = x[-1].chunk(2, dim=-1)
+    log_std = raw_log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+    std = log_std.exp()
+    noise = torch.randn_like(mean)
+    pre_tanh = mean + std * noise
+    new_action = torch.tanh(pre_tanh)
+    log_prob = (-0.5 * noise**2 - log_std - HALF_LOG_TWO_PI
+                - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
+    alpha = self.alpha
 
+    next_q = self.critic_target(next_obs, new_action[n_grad:]).min(0).values
+    target = reward + self.config.gamma * discount * (next_q - alpha * log_prob[n_grad:])
+    grads = self.params.grads
+    n_actor = 2 * len(layers)
+    # Both critic passes on s at once: rows [0, B) at the replayed a, rows [B, 2B) at ã.
+    a_pi, log_prob_pi = new_action[:batch], log_prob[:batch]
+    acts = self.critic.activations(torch.cat([obs, obs]), torch.cat([action, a_pi]))
+    q, q_pi = acts[-1].squeeze(-1).split(batch, dim=1)
+    critic_loss = ((q - target)**2).mean(1).sum()
+    first = q_pi[0] <= q_pi[1]  # which critic min() picks
+    actor_loss = (alpha * log_prob_pi - torch.where(first, q_pi[0], q_pi[1])).mean()
+    grad_q = torch.cat([2.0 * (q - target), -torch.stack([first, ~first]).float()], 1) / batch
+    # Critic weights learn from the critic loss only (rows [0, B)); the actor sees dQ/dã.
+    grad_action = self.critic.backward(acts, grad_q, grads[n_actor:], batch)[batch:,
+                                                                               obs.shape[1]:]
+
+    # d/du of the actor loss through a = tanh(u) and through log π, whose u-dependence is
+    # −log(1 − tanh²u) (derivative 2a); log π also has −log σ directly.
+    grad_log_prob = alpha / batch
+    grad_pre_tanh = torch.zeros_like(mean[:n_grad])
+    grad_pre_tanh[:batch] = (grad_action * (1 - a_pi**2) + grad_log_prob * 2 * a_pi)
+    grad_log_std = grad_pre_tanh * std[:n_grad] * noise[:n_grad]
+    grad_log_std[:batch] -= grad_log_prob
+    grad_mean = grad_pre_tanh
+    if symmetric:  # ω_s·mean|tanh(μ(s)) − Ψ_a tanh(μ(Ψ_o s))|², deterministic actions
+      det = torch.tanh(mean[:n_grad])
+      here, there = det[:batch], det[batch:]
+      deviation = here - there[:, self.mirror[1]]
+      actor_loss = actor_loss + self.symmetry_loss_weight * (deviation**2).sum(-1).mean()
+      g = 2 * self.symmetry_loss_weight / batch * deviation
+      grad_det = torch.cat([g, -g[:, self.mirror[1]]])
+      grad_mean = grad_mean + grad_det * (1 - det**2)
+    in_range = (raw_log_std[:n_grad] >= LOG_STD_MIN) & (raw_log_std[:n_grad] <= LOG_STD_MAX)
+    upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)
+    for i in reversed(range(len(layers))):
+      below = x[i][:n_grad]
+      torch.mm(upstream.t(), below, out=grads[2 * i])
+      torch.sum(upstream, 0, out=grads[2 * i + 1])
+      if i > 0:
+        upstream = relu_backward(torch.mm(upstream, layers[i].weight), below)
+    return critic_loss, actor_loss, q, log_prob_pi
+
+  @torch.no_grad()
   def update(self, obs, action, reward, next_obs, discount):
-    """One gradient step of critics and actor (and α), then the Polyak update."""
-    critic_loss, actor_loss, q, log_prob = self.losses(obs, action, reward, next_obs, discount)
-    self.optimizer.zero_grad(set_to_none=True)
-    (critic_loss + actor_loss).backward()
-    self.optimizer.step()
-    if self.alpha_optimizer is not None:
-      alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-      self.alpha_optimizer.zero_grad(set_to_none=True)
-      alpha_loss.backward()
-      self.alpha_optimizer.step()
-    with torch.no_grad():
-      torch._foreach_lerp_(self._target_params, self._critic_params, self.config.tau)
-    return {'critic_loss': critic_loss.detach(), 'actor_loss': actor_loss.detach(),
-            'q': q.detach().mean(), 'entropy': -log_prob.detach().mean()}
+    """One Adam step of critics and actor (and α), then the Polyak update; returns tensors."""
+    critic_loss, actor_loss, q, log_prob = self.gradients(obs, action, reward, next_obs,
+                                                          discount)
+    self.optimizer.step(self.params.grad)
+    if self.alpha_optimizer is not None:  # loss −log α·(log π + target entropy), averaged
+      self.alpha_optimizer.step(-(log_prob + self.target_entropy).mean().reshape(1))
+    self.target_params.data.lerp_(self.params.data[self._actor_size:], self.config.tau)
+    return {'critic_loss': critic_loss, 'actor_loss': actor_loss, 'q': q.mean(),
+            'entropy': -log_prob.mean()}
 
   def state_dict(self):
     state = {
         'actor': self.actor.state_dict(), 'critic': self.critic.state_dict(),
         'critic_target': self.critic_target.state_dict(),
-        'optimizer': self.optimizer.state_dict(),
-        'log_alpha': self.log_alpha.detach().clone(),
+        'optimizer': self.optimizer.state_dict(), 'log_alpha': self.log_alpha.clone(),
     }
     if self.alpha_optimizer is not None:
       state['alpha_optimizer'] = self.alpha_optimizer.state_dict()
@@ -196,7 +321,6 @@ class SAC:
     self.critic.load_state_dict(state['critic'])
     self.critic_target.load_state_dict(state['critic_target'])
     self.optimizer.load_state_dict(state['optimizer'])
-    with torch.no_grad():
-      self.log_alpha.copy_(state['log_alpha'])
+    self.log_alpha.copy_(state['log_alpha'].reshape(1))
     if self.alpha_optimizer is not None:
       self.alpha_optimizer.load_state_dict(state['alpha_optimizer'])

@@ -1,5 +1,6 @@
 """SAC: the update's arithmetic, the tanh correction, Polyak, f_sym, and learning a small task."""
 
+import copy
 import math
 
 import numpy as np
@@ -8,7 +9,7 @@ import torch
 
 import biped_suite
 from agents.replay import Replay
-from agents.sac import SAC, Config, squashed_log_prob
+from agents.sac import SAC, Adam, Config, squashed_log_prob
 from balance import Balance
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE
@@ -23,42 +24,74 @@ def batch(n=32, seed=0):
           (torch.rand(n, generator=g) > 0.3).float())
 
 
-def test_losses_match_the_soft_bellman_target_and_the_entropy_term():
-  torch.manual_seed(0)
-  agent = SAC(OBS, ACT, Config(alpha=0.3, gamma=0.9))
-  obs, action, reward, next_obs, discount = batch()
-  torch.manual_seed(1)
-  critic_loss, actor_loss, q, log_prob = agent.losses(obs, action, reward, next_obs, discount)
-
-  # The same quantities written out, with the same noise draw.
-  torch.manual_seed(1)
-  mean, log_std = agent.actor.distribution(torch.cat([obs, next_obs]))
+def reference_losses(agent, obs, action, reward, next_obs, discount, seed):
+  """The SAC losses written with autograd on copies of the agent's networks."""
+  config = agent.config
+  actor = copy.deepcopy(agent.actor).requires_grad_(True)
+  critic = copy.deepcopy(agent.critic).requires_grad_(True)
+  frozen = copy.deepcopy(agent.critic)
+  torch.manual_seed(seed)
+  weight = agent.symmetry_loss_weight
+  rows = [obs, obs[:, MIRROR[0]]] if weight else [obs]
+  n, n_grad = len(obs), len(rows) * len(obs)
+  mean, log_std = actor.distribution(torch.cat(rows + [next_obs]))
   u = mean + log_std.exp() * torch.randn_like(mean)
   a = torch.tanh(u)
-  normal = torch.distributions.Normal(mean, log_std.exp())
-  logp = (normal.log_prob(u) - torch.log(1 - a**2)).sum(-1)
-  n = len(obs)
-
-  def q_values(net, s, act):
-    return torch.stack([net(s, act)[i] for i in range(2)])
+  logp = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u)
+          - torch.log(1 - a**2)).sum(-1)
+  alpha = float(agent.alpha)
   with torch.no_grad():
-    target = reward + 0.9 * discount * (
-        q_values(agent.critic_target, next_obs, a[n:]).min(0).values - 0.3 * logp[n:])
-  expected_q = q_values(agent.critic, obs, action)
-  expected_critic = sum(((expected_q[i] - target)**2).mean() for i in range(2))
-  expected_actor = (0.3 * logp[:n] - q_values(agent.critic, obs, a[:n]).min(0).values).mean()
-  torch.testing.assert_close(critic_loss, expected_critic, rtol=1e-4, atol=1e-4)
-  torch.testing.assert_close(actor_loss, expected_actor, rtol=1e-4, atol=1e-4)
-  torch.testing.assert_close(log_prob, logp[:n], rtol=1e-4, atol=1e-4)
-  torch.testing.assert_close(q, expected_q)
+    target = reward + config.gamma * discount * (
+        agent.critic_target(next_obs, a[n_grad:]).min(0).values - alpha * logp[n_grad:])
+  q = critic(obs, action)
+  critic_loss = sum(((q[i] - target)**2).mean() for i in range(2))
+  actor_loss = (alpha * logp[:n] - frozen(obs, a[:n]).min(0).values).mean()
+  if weight:
+    deterministic = torch.tanh(mean[:n_grad])
+    actor_loss = actor_loss + weight * ((deterministic[:n] - deterministic[n:, MIRROR[1]])**2
+                                        ).sum(-1).mean()
+  (critic_loss + actor_loss).backward()
+  grads = torch.cat([p.grad.reshape(-1) for p in [*actor.parameters(), *critic.parameters()]])
+  return critic_loss, actor_loss, q, logp[:n], grads
+
+
+@pytest.mark.parametrize('symmetry_loss_weight', [0.0, 0.15])
+def test_hand_written_gradients_match_autograd(symmetry_loss_weight):
+  torch.manual_seed(0)
+  agent = SAC(OBS, ACT, Config(alpha=0.3, gamma=0.9,
+                               symmetry_loss_weight=symmetry_loss_weight), mirror=MIRROR)
+  for _ in range(3):  # move off the initial weights
+    agent.update(*batch(seed=5))
+  data = batch()
+  torch.manual_seed(1)
+  critic_loss, actor_loss, q, log_prob = agent.gradients(*data)
+  expected = reference_losses(agent, *data, seed=1)
+  torch.testing.assert_close(critic_loss, expected[0].detach(), rtol=1e-5, atol=1e-5)
+  torch.testing.assert_close(actor_loss, expected[1].detach(), rtol=1e-5, atol=1e-5)
+  torch.testing.assert_close(q, expected[2].detach())
+  torch.testing.assert_close(log_prob, expected[3].detach(), rtol=1e-5, atol=1e-5)
+  torch.testing.assert_close(agent.params.grad, expected[4], rtol=1e-4, atol=1e-6)
+
+
+def test_adam_matches_torch_adam():
+  torch.manual_seed(0)
+  params = torch.randn(50)
+  reference = params.clone().requires_grad_(True)
+  ours = Adam(params, torch.full((50,), 1e-2))
+  theirs = torch.optim.Adam([reference], lr=1e-2)
+  for _ in range(5):
+    grad = torch.randn(50)
+    ours.step(grad)
+    reference.grad = grad.clone()
+    theirs.step()
+  torch.testing.assert_close(params, reference.detach())
 
 
 def test_discount_zero_drops_the_bootstrap():
   torch.manual_seed(0)
   agent = SAC(OBS, ACT)
   obs, action, reward, next_obs, _ = batch()
-  torch.manual_seed(2)
-  loss, _, q, _ = agent.losses(obs, action, reward, next_obs, torch.zeros(len(obs)))
+  loss, _, q, _ = agent.gradients(obs, action, reward, next_obs, torch.zeros(len(obs)))
   torch.testing.assert_close(loss, ((q - reward)**2).mean(1).sum())
 
 
@@ -123,16 +156,7 @@ def test_f_sym_is_zero_for_a_mirror_symmetric_policy_and_negative_otherwise():
   assert torch.all(plain.f_sym(obs) < 0)
 
 
-def test_symmetry_loss_adds_the_mirror_deviation_to_the_actor_loss():
-  torch.manual_seed(0)
-  agent = SAC(OBS, ACT, Config(symmetry_loss_weight=0.15), mirror=MIRROR)
-  data = batch()
-  torch.manual_seed(3)
-  with_loss = agent.losses(*data)[1]
-  agent.symmetry_loss_weight = 0.0
-  torch.manual_seed(3)
-  without = agent.losses(*data)[1]
-  torch.testing.assert_close(with_loss - without, -0.15 * agent.f_sym(data[0]).mean())
+def test_symmetry_loss_needs_the_mirror_maps():
   with pytest.raises(ValueError, match='mirror'):
     SAC(OBS, ACT, Config(symmetry_loss_weight=0.1))
 

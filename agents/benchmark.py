@@ -1,0 +1,109 @@
+"""Learner speed against a baseline in the same run: `python -m agents.benchmark`.
+
+Prints SAC updates/s of this agent at the paper's sizes (14-dim state, 2 actions, two hidden
+layers of 100, batch 256), the same for stable-baselines3's SAC with identical sizes when the
+`bench` extra is installed, end-to-end training steps/s of `agents.train` on the `train` task
+(one environment step + one update per step), and the ratios. `--threads` (of agents.train)
+sets torch threads for every measurement.
+"""
+
+import csv
+import os
+import tempfile
+import time
+
+import numpy as np
+import torch
+from absl import app, flags
+from absl.testing import flagsaver
+
+from agents import train
+from agents.sac import SAC
+
+_UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
+_TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
+
+OBS, ACT, HIDDEN, BATCH = 14, 2, 100, 256
+
+
+def this_agent_rate(updates):
+  """Updates/s of `agents.sac.SAC` on random batches."""
+  agent = SAC(OBS, ACT)
+  g = torch.Generator().manual_seed(0)
+  data = (torch.randn(BATCH, OBS, generator=g), torch.rand(BATCH, ACT, generator=g) * 2 - 1,
+          torch.randn(BATCH, generator=g), torch.randn(BATCH, OBS, generator=g),
+          torch.ones(BATCH))
+  for _ in range(20):
+    agent.update(*data)
+  start = time.perf_counter()
+  for _ in range(updates):
+    agent.update(*data)
+  return updates / (time.perf_counter() - start)
+
+
+def stable_baselines3_rate(updates):
+  """Updates/s of stable-baselines3's SAC with the same sizes, or None when not installed."""
+  try:
+    import gymnasium as gym  # pylint: disable=g-import-not-at-top
+    from stable_baselines3 import SAC as SB3SAC  # pylint: disable=g-import-not-at-top
+  except ImportError:
+    return None
+
+  class Dummy(gym.Env):
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (ACT,), np.float32)
+
+    def reset(self, seed=None, options=None):
+      return np.zeros(OBS, np.float32), {}
+
+    def step(self, action):
+      return np.random.randn(OBS).astype(np.float32), 0.0, False, False, {}
+
+  model = SB3SAC('MlpPolicy', Dummy(), batch_size=BATCH, ent_coef=0.2, buffer_size=10_000,
+                 policy_kwargs={'net_arch': [HIDDEN, HIDDEN]}, device='cpu', verbose=0)
+  model.learn(total_timesteps=BATCH + 200)  # fills the buffer and builds the optimisers
+  model.train(gradient_steps=20, batch_size=BATCH)
+  start = time.perf_counter()
+  model.train(gradient_steps=updates, batch_size=BATCH)
+  return updates / (time.perf_counter() - start)
+
+
+def end_to_end_rate(steps):
+  """Environment steps/s of `agents.train` (one update per step), from its own log's clock.
+
+  Measured between the first and the last episode that end after learning has started, so
+  start-up, the random-action warm-up and compilation of the model are left out.
+  """
+  warmup = 1000
+  with tempfile.TemporaryDirectory() as workdir:
+    with flagsaver.flagsaver(workdir=workdir, total_steps=warmup + steps, learning_starts=warmup,
+                             eval_every=10**9, checkpoint_every=10**9, replay_size=50_000,
+                             progress_every=10**9):
+      train.train(flags.FLAGS)
+    with open(os.path.join(workdir, 'log.csv')) as f:
+      rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
+  if len(rows) < 2:
+    raise ValueError(f'{steps} steps made fewer than two episodes after warm-up; use more')
+  first, last = rows[0], rows[-1]
+  return (int(last['step']) - int(first['step'])) / (float(last['wall_s']) - float(first['wall_s']))
+
+
+def main(argv):
+  del argv
+  torch.set_num_threads(flags.FLAGS.threads)
+  ours = this_agent_rate(_UPDATES.value)
+  theirs = stable_baselines3_rate(_UPDATES.value)
+  steps = end_to_end_rate(_TRAIN_STEPS.value)
+  print(f'torch threads: {flags.FLAGS.threads}')
+  print(f'this SAC:               {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
+  if theirs is None:
+    print('stable-baselines3 SAC:  not installed (pip install -e ".[bench]")')
+  else:
+    print(f'stable-baselines3 SAC:  {theirs:8.1f} updates/s ({1e3 / theirs:.2f} ms/update)')
+    print(f'ratio this / sb3:       {ours / theirs:8.2f}')
+  print(f'end-to-end training:    {steps:8.1f} steps/s '
+        f'(10M steps in {1e7 / steps / 3600:.1f} h)')
+
+
+if __name__ == '__main__':
+  app.run(main)
