@@ -2,8 +2,6 @@
 
 import dataclasses
 
-import numpy as np
-
 import biped_suite
 
 ROOT_X = 'passive_biped/root_x'
@@ -28,15 +26,25 @@ def hip_x(env):
   return float(env.physics.named.data.qpos[ROOT_X].ravel()[0])
 
 
-def run_episode(env, policy, distance_goal=np.inf):
-  """Runs `policy` (s_t -> a_t) from `env.reset()` until the episode ends or x >= distance_goal."""
+def run_episode(env, policy, until=None, recorder=None):
+  """Runs `policy` (s_t -> a_t) from `env.reset()` until the episode ends or `until(env)`.
+
+  With a `biped_suite.trace.Recorder`, records the start and every control step (with the
+  command ω_v the step's action was chosen under).
+  """
   time_step = env.reset()
+  state = biped_suite.flatten(time_step.observation)
+  if recorder is not None:
+    recorder.record(env.physics, state[-1])
   episode_return, steps = 0.0, 0
   while not time_step.last():
-    time_step = env.step(policy(biped_suite.flatten(time_step.observation)))
+    time_step = env.step(policy(state))
     episode_return += time_step.reward
     steps += 1
-    if hip_x(env) >= distance_goal:
+    if recorder is not None:
+      recorder.record(env.physics, state[-1])
+    state = biped_suite.flatten(time_step.observation)
+    if until is not None and until(env):
       break
   fell = time_step.last() and time_step.discount == 0.0
   return Episode(hip_x(env), steps * env.control_timestep(), bool(fell), episode_return)

@@ -1,0 +1,181 @@
+"""Gait analysis of a rollout trace (§3.1, §3.3, §3.5): phases, steps, gait class, energetics.
+
+Definitions (the paper's, made precise in BUILD_NOTES.md):
+- phase of a sample: 'R' / 'L' single stance, 'DS' both feet down, 'F' flight.
+- touchdown: a foot's contact goes from False to True; a step starts at every touchdown.
+- gait cycle: from one right-foot touchdown to the next.
+- DS (F) phases are periodic when every analysed cycle contains DS (F) and the per-cycle DS (F)
+  ratio varies little (coefficient of variation <= PERIODIC_CV).
+- walk: periodic DS and (almost) no F; run: periodic F and (almost) no DS; transient otherwise.
+"""
+
+import dataclasses
+
+import numpy as np
+
+GRAVITY = 9.81            # g [m/s²]
+MASS = 40.0               # m, the biped's total mass [kg]
+LEG_LENGTH = 0.8          # l [m]
+PERIODIC_CV = 0.35        # largest coefficient of variation of a periodic per-cycle ratio
+ABSENT_FRACTION = 0.01    # a phase below this fraction of all samples counts as absent
+MIN_CYCLES = 3            # fewer complete cycles than this: the gait cannot be classed
+PHASES = ('R', 'L', 'DS', 'F')
+GAITS = ('walk', 'run', 'transient', 'none')
+
+
+def phases(contacts):
+  """(N,) array of 'R', 'L', 'DS', 'F' from (N, 2) bool contacts (right, left)."""
+  contacts = np.asarray(contacts, bool)
+  right, left = contacts[:, 0], contacts[:, 1]
+  return np.where(right & left, 'DS', np.where(right, 'R', np.where(left, 'L', 'F')))
+
+
+def touchdowns(contact):
+  """Indices where a (N,) bool contact signal goes from False to True."""
+  contact = np.asarray(contact, bool)
+  return np.flatnonzero(~contact[:-1] & contact[1:]) + 1
+
+
+def lift_offs(contact):
+  """Indices where a (N,) bool contact signal goes from True to False."""
+  contact = np.asarray(contact, bool)
+  return np.flatnonzero(contact[:-1] & ~contact[1:]) + 1
+
+
+def steps(contacts):
+  """Sorted touchdown indices of either foot: the start of every step."""
+  contacts = np.asarray(contacts, bool)
+  return np.sort(np.concatenate([touchdowns(contacts[:, 0]), touchdowns(contacts[:, 1])]))
+
+
+def cycle_ratios(contacts):
+  """(DS ratio, F ratio) per gait cycle (right touchdown to right touchdown), two (C,) arrays."""
+  labels = phases(contacts)
+  starts = touchdowns(np.asarray(contacts, bool)[:, 0])
+  ds, flight = [], []
+  for a, b in zip(starts, starts[1:]):
+    cycle = labels[a:b]
+    ds.append(np.mean(cycle == 'DS'))
+    flight.append(np.mean(cycle == 'F'))
+  return np.array(ds), np.array(flight)
+
+
+def _periodic(ratios):
+  if len(ratios) < MIN_CYCLES or np.any(ratios == 0):
+    return False
+  return bool(np.std(ratios) <= PERIODIC_CV * np.mean(ratios))
+
+
+def classify(contacts):
+  """'walk', 'run', 'transient', or 'none' (fewer than MIN_CYCLES gait cycles)."""
+  ds, flight = cycle_ratios(contacts)
+  if len(ds) < MIN_CYCLES:
+    return 'none'
+  labels = phases(contacts)
+  has_ds = np.mean(labels == 'DS') >= ABSENT_FRACTION
+  has_flight = np.mean(labels == 'F') >= ABSENT_FRACTION
+  if _periodic(ds) and not has_flight:
+    return 'walk'
+  if _periodic(flight) and not has_ds:
+    return 'run'
+  return 'transient'
+
+
+def mean_speed(x, time):
+  """Average forward speed over the distance covered: Δx / Δt [m/s]."""
+  return float((x[-1] - x[0]) / (time[-1] - time[0]))
+
+
+def froude(speed, leg_length=LEG_LENGTH):
+  """Fr = ẋ / √(g·l), as §3.3 defines it (the usual Froude number is its square)."""
+  return speed / np.sqrt(GRAVITY * leg_length)
+
+
+def cost_of_transport(force, h_dot, dt, distance, mass=MASS):
+  """Eq. 8: Σ_j ∫ max(F_j·ḣ_j, 0) dt / (m·g·Δx), from (N, 2) forces [N] and rates [m/s]."""
+  positive_work = np.sum(np.maximum(np.asarray(force) * np.asarray(h_dot), 0.0)) * dt
+  return float(positive_work / (mass * GRAVITY * distance))
+
+
+def variation_of_energy(total_energy, distance, mass=MASS):
+  """Eq. 9: Σ_t |E_t − E_{t−1}| / (m·g·Δx), the total energy's summed absolute change."""
+  return float(np.sum(np.abs(np.diff(total_energy))) / (mass * GRAVITY * distance))
+
+
+def kinetic_potential_correlation(kinetic, potential, contacts):
+  """Pearson correlation of kinetic and potential energy over single-stance samples.
+
+  Negative: out of phase (walking, inverted pendulum); positive: in phase (running, §3.1).
+  NaN when there are fewer than 3 single-stance samples.
+  """
+  labels = phases(contacts)
+  single = (labels == 'R') | (labels == 'L')
+  if single.sum() < 3:
+    return float('nan')
+  return float(np.corrcoef(np.asarray(kinetic)[single], np.asarray(potential)[single])[0, 1])
+
+
+def steps_to_converge(contacts, start, gait):
+  """Steps from sample `start` until every later step has the phase pattern of `gait`.
+
+  A walking step contains DS and no F; a running step contains F and no DS. Returns the number
+  of steps taken from `start` up to the first step of the settled run of such steps, or None
+  when the last step still does not match.
+  """
+  if gait not in ('walk', 'run'):
+    raise ValueError(f"gait must be 'walk' or 'run', got {gait!r}")
+  labels = phases(contacts)
+  bounds = steps(contacts)
+  bounds = bounds[bounds >= start]
+  want, avoid = ('DS', 'F') if gait == 'walk' else ('F', 'DS')
+  matches = []
+  for a, b in zip(bounds, bounds[1:]):
+    step = labels[a:b]
+    matches.append(bool(np.any(step == want) and not np.any(step == avoid)))
+  if not matches or not matches[-1]:
+    return None
+  settled = len(matches)
+  while settled > 0 and matches[settled - 1]:
+    settled -= 1
+  return settled
+
+
+@dataclasses.dataclass
+class Summary:
+  """The §3 measures of one trace."""
+  distance: float
+  duration: float
+  mean_speed: float
+  froude: float
+  ds_ratio: float
+  f_ratio: float
+  gait: str
+  cost_of_transport: float
+  variation_of_energy: float
+  kinetic_potential_correlation: float
+  steps: int
+
+
+def summarise(trace, skip=0.0):
+  """`Summary` of a `biped_suite.trace.Trace`, ignoring its first `skip` seconds (start-up)."""
+  keep = trace.time >= trace.time[0] + skip
+  if keep.sum() < 2:
+    raise ValueError(f'the trace is shorter than skip = {skip} s')
+  time, x = trace.time[keep], trace.x[keep]
+  contacts = trace.contacts[keep]
+  dt = float(np.median(np.diff(trace.time))) if len(trace) > 1 else 0.0
+  distance = float(x[-1] - x[0])
+  ds, flight = cycle_ratios(contacts)
+  speed = mean_speed(x, time)
+  positive = max(distance, 1e-9)  # energetics per metre are undefined for no progress
+  return Summary(
+      distance=distance, duration=float(time[-1] - time[0]), mean_speed=speed,
+      froude=float(froude(speed)),
+      ds_ratio=float(np.mean(ds)) if len(ds) else float('nan'),
+      f_ratio=float(np.mean(flight)) if len(flight) else float('nan'),
+      gait=classify(contacts),
+      cost_of_transport=cost_of_transport(trace.force[keep], trace.h_dot[keep], dt, positive),
+      variation_of_energy=variation_of_energy(trace.energies[keep, 3], positive),
+      kinetic_potential_correlation=kinetic_potential_correlation(
+          trace.energies[keep, 0], trace.energies[keep, 1], contacts),
+      steps=int(len(steps(contacts))))

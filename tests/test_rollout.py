@@ -1,0 +1,116 @@
+"""The rollout experiments end to end on tiny settings with the built-in policies."""
+
+import csv
+import os
+
+import pytest
+
+from agents import policy, rollout
+from agents.sac import Actor
+
+TINY = dict(omega_max=0.01, omega_step=0.01, distance=1.0, time_limit=1.5, trials=1,
+            step_max_mm=1, duration=1.0, skip=0.2, workers=2)
+
+
+def run(experiment, out, policy_path='zero', **overrides):
+  return rollout.run(rollout.defaults(experiment=experiment, policy=policy_path, out=str(out),
+                                      **{**TINY, **overrides}))
+
+
+def columns(path):
+  with open(path) as f:
+    return next(csv.reader(f))
+
+
+def assert_png(path):
+  with open(path, 'rb') as f:
+    assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+  assert os.path.getsize(path) > 5000  # a drawn figure, not an empty canvas
+
+
+def test_report_writes_every_experiment_with_the_promised_columns(tmp_path):
+  out = tmp_path / 'report'
+  run('report', out)
+  sweep = columns(out / 'sweep' / 'sweep.csv')
+  for name in ('omega_v', 'mean_speed', 'ds_ratio', 'f_ratio', 'gait', 'cost_of_transport',
+               'variation_of_energy', 'fell'):
+    assert name in sweep
+  with open(out / 'sweep' / 'sweep.csv') as f:
+    assert [row['omega_v'] for row in csv.DictReader(f)] == ['0', '0.01']
+  assert columns(out / 'energy' / 'energy_walk.csv') == [
+      'time', 'kinetic', 'potential', 'elastic', 'total', 'x_dot', 'phase']
+  assert columns(out / 'noise' / 'noise.csv') == [
+      'gait', 'observation', 'sigma', 'trials', 'successes', 'rate']
+  with open(out / 'noise' / 'noise.csv') as f:
+    assert len(list(csv.DictReader(f))) == 16  # 8 observation groups x 2 gaits
+  assert columns(out / 'steps' / 'steps_summary.csv') == ['gait', 'largest_step_mm']
+  assert 'steps_to_converge' in columns(out / 'transition' / 'transition_summary.csv')
+  for png in ('sweep/sweep.png', 'sweep/energetics.png', 'energy/energy.png', 'noise/noise.png',
+              'steps/steps.png', 'transition/transition.png',
+              'transition/limit_cycles.png', 'transition/theta.png'):
+    assert_png(out / png)
+  summary = (out / 'summary.md').read_text()
+  assert '| largest step, walking [cm] |' in summary and '0.51–3.02' in summary
+
+
+def test_a_policy_file_runs_and_the_zero_policy_does_not_walk(tmp_path):
+  path = str(tmp_path / 'p.safetensors')
+  policy.save(path, Actor(14, 2, 100))
+  rows = run('sweep', tmp_path / 'file', policy_path=path)
+  assert len(rows) == 2
+  zero = run('sweep', tmp_path / 'zero', omega_max=0.0, time_limit=3.0)
+  assert zero[0]['gait'] == 'none' and abs(zero[0]['mean_speed']) < 0.05
+
+
+def can_render():
+  """Whether an offscreen OpenGL context works here (MUJOCO_GL=egl or osmesa)."""
+  try:
+    from biped_suite import suite  # pylint: disable=g-import-not-at-top
+    env = suite.load('passive_biped', 'walk')
+    env.reset()
+    env.physics.render(8, 8, camera_id='passive_biped/side')
+    return True
+  except Exception:  # pylint: disable=broad-except  (no display, no EGL, no OSMesa)
+    return False
+
+
+@pytest.mark.skipif(not can_render(), reason='no offscreen OpenGL (set MUJOCO_GL=egl/osmesa)')
+def test_video_renders_a_gif(tmp_path):
+  run('video', tmp_path, policy_path='random', duration=0.3)
+  with open(tmp_path / 'walk.gif', 'rb') as f:
+    assert f.read(6) == b'GIF89a'
+
+
+@pytest.mark.parametrize('overrides, message', [
+    (dict(experiment='dance'), 'unknown experiment'),
+    (dict(policy='missing.safetensors'), 'no policy file'),
+    (dict(omega_min=1.0, omega_max=0.5), 'empty'),
+    (dict(omega_step=0.0), 'omega_step'),
+    (dict(workers=0), 'workers'),
+])
+def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, overrides, message):
+  out = tmp_path / 'out'
+  config = rollout.defaults(**{**dict(experiment='sweep', policy='zero', out=str(out)), **TINY,
+                               **overrides})
+  with pytest.raises(ValueError, match=message):
+    rollout.run(config)
+  assert not out.exists()
+  assert os.listdir(tmp_path) == []
+
+
+def test_a_malformed_policy_file_fails_before_writing(tmp_path):
+  bad = tmp_path / 'bad.safetensors'
+  bad.write_bytes(b'garbage')
+  (tmp_path / 'bad.json').write_text('{}')
+  with pytest.raises(policy.PolicyFileError):
+    run('sweep', tmp_path / 'out', policy_path=str(bad))
+  assert not (tmp_path / 'out').exists()
+
+
+def test_an_experiment_that_fails_midway_leaves_no_partial_output(tmp_path, monkeypatch):
+  def broken(*args, **kwargs):
+    raise RuntimeError('simulated crash')
+  monkeypatch.setattr(rollout, 'write_csv', broken)
+  with pytest.raises(RuntimeError, match='simulated'):
+    run('energy', tmp_path / 'out')
+  assert os.listdir(tmp_path) == []
