@@ -73,10 +73,12 @@ def constant_command(omega_v, **kwargs):
 
 @dataclasses.dataclass(frozen=True)
 class Trial:
-  """One rollout to run: a task, a distance goal [m], a time limit [s], a seed."""
+  """One rollout: a task, a distance goal [m] counted from time `goal_from` [s], a time limit [s],
+  a seed. The rollout stops early once the goal is reached."""
   task: str
   task_kwargs: dict
   distance: float = float('inf')
+  goal_from: float = 0.0
   time_limit: float = 90.0
   seed: int = 0
   label: dict = dataclasses.field(default_factory=dict)  # copied into the result row
@@ -98,13 +100,18 @@ def run_trial(trial, policy=None):
                                                                  **trial.task_kwargs),
                    environment_kwargs={'time_limit': trial.time_limit})
   recorder = Recorder()
-  goal = trial.distance
-  episode = evaluation.run_episode(env, policy or _POLICY,
-                                   until=lambda e: evaluation.hip_x(e) >= goal,
-                                   recorder=recorder)
+  origin = []  # hip x when the goal starts counting
+
+  def reached(e):
+    if not origin and e.physics.time() >= trial.goal_from - 1e-9:
+      origin.append(evaluation.hip_x(e))
+    return bool(origin) and evaluation.hip_x(e) - origin[0] >= trial.distance
+
+  episode = evaluation.run_episode(env, policy or _POLICY, until=reached, recorder=recorder)
+  covered = episode.distance - origin[0] if origin else 0.0
   env.close()
   row = dict(trial.label, distance=episode.distance, duration=episode.duration,
-             fell=int(episode.fell), reached=int(episode.distance >= goal))
+             fell=int(episode.fell), covered=covered, reached=int(covered >= trial.distance))
   return row, recorder.trace()
 
 
@@ -263,15 +270,10 @@ def noise_robustness(policy_path, out, trials_per_case, time_limit, workers):
     for group in noise.GROUPS:
       for seed in range(trials_per_case):
         trials.append(Trial('noise_injection', dict(observation=group, gait=g, start=start),
-                            time_limit=time_limit, seed=seed,
-                            label={'gait': g, 'observation': group, 'seed': seed}))
-  results = run_trials(trials, policy_path, workers, 'noise')
-  per_trial = []
-  for row, trace in results:
-    x_start = np.interp(start, trace.time, trace.x)
-    covered = float(trace.x[-1] - x_start) if trace.time[-1] >= start else 0.0
-    success = int(covered >= NOISE_GOAL[row['gait']])
-    per_trial.append(dict(row, covered_after_noise=covered, success=success))
+                            distance=NOISE_GOAL[g], goal_from=start, time_limit=time_limit,
+                            seed=seed, label={'gait': g, 'observation': group, 'seed': seed}))
+  per_trial = [dict(row, success=int(row['reached'] and not row['fell']))
+               for row, _ in run_trials(trials, policy_path, workers, 'noise')]
   write_csv(os.path.join(out, 'noise_trials.csv'), per_trial)
   rows = []
   for g in ('walk', 'run'):
