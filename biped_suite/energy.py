@@ -1,14 +1,13 @@
 """Mechanical energy of the biped, E_t of Eq. 2: kinetic + gravitational + elastic [J]."""
 
 import collections
-import weakref
 
 import mujoco
 import numpy as np
 
-Energies = collections.namedtuple('Energies', ['kinetic', 'potential', 'elastic', 'total'])
+from biped_suite import model_cache
 
-_SPRINGS = weakref.WeakKeyDictionary()  # MjModel -> _Springs
+Energies = collections.namedtuple('Energies', ['kinetic', 'potential', 'elastic', 'total'])
 
 
 class _Springs:
@@ -26,11 +25,7 @@ class _Springs:
     self.tendon_deadband = model.tendon_lengthspring[tendons].copy()  # (n, 2): lower, upper
 
 
-def _springs(model):
-  springs = _SPRINGS.get(model)
-  if springs is None:
-    springs = _SPRINGS[model] = _Springs(model)
-  return springs
+_springs = model_cache.per_model(_Springs)
 
 
 def energies(physics):

@@ -1,13 +1,10 @@
 """Per-step signals of the biped read from a compiled model, for gait and energy analysis."""
 
-import weakref
-
 import mujoco
 import numpy as np
 
+from biped_suite import model_cache
 from biped_suite.walker import LEGS
-
-_INDICES = weakref.WeakKeyDictionary()  # MjModel -> _Indices
 
 
 def _find(model, objtype, name):
@@ -36,11 +33,7 @@ class _Indices:
     self.h_dof = model.jnt_dofadr[slides]
 
 
-def _indices(model):
-  indices = _INDICES.get(model)
-  if indices is None:
-    indices = _INDICES[model] = _Indices(model)
-  return indices
+_indices = model_cache.per_model(_Indices)
 
 
 def foot_contacts(physics):
