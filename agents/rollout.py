@@ -11,19 +11,18 @@ writes CSV and PNG files into `--out`; files appear only when the experiment com
 """
 
 import contextlib
-import csv
 import dataclasses
 import multiprocessing
 import os
 import shutil
-import sys
 import tempfile
 import time
 
 import numpy as np
 from absl import app, flags
 
-from agents import evaluation, policy as policy_lib
+from agents import csvfile, evaluation, policy as policy_lib
+from agents.progress import ProgressLine
 from biped_suite import flatten, gait, noise, suite
 from biped_suite.trace import Recorder
 
@@ -64,11 +63,6 @@ PAPER = {  # values the paper reports, for the report's comparison table
 
 class RolloutError(ValueError):
   """Bad input to an experiment: nothing is written."""
-
-
-def constant_command(omega_v, **kwargs):
-  """(task name, task kwargs) of a constant ω_v on flat ground."""
-  return 'train', dict(omega_v_range=(omega_v, omega_v), **kwargs)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,12 +115,13 @@ def run_trials(trials, policy_path, workers, name):
   context = multiprocessing.get_context('fork')
   with context.Pool(workers, initializer=_load_worker_policy, initargs=(policy_path,)) as pool:
     start = time.time()
+    progress = ProgressLine(every=2.0)
     jobs = pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
     for done, (i, result) in enumerate(jobs, 1):
       results[i] = result
-      sys.stderr.write(f'\r[{name}] {done}/{len(trials)} trials, {time.time() - start:.0f} s')
-      sys.stderr.flush()
-  sys.stderr.write('\n')
+      progress.show(f'[{name}] {done}/{len(trials)} trials, {time.time() - start:.0f} s',
+                    force=done == len(trials))
+  progress.close()
   return results
 
 
@@ -145,14 +140,6 @@ def measure(row, trace, skip):
   summary.pop('distance')
   summary.pop('duration')
   return {**row, **summary}
-
-
-def write_csv(path, rows):
-  with open(path, 'w', newline='') as f:
-    writer = csv.DictWriter(f, list(rows[0]))
-    writer.writeheader()
-    for row in rows:
-      writer.writerow({k: (f'{v:.6g}' if isinstance(v, float) else v) for k, v in row.items()})
 
 
 def print_table(rows, columns):
@@ -198,12 +185,12 @@ def plot_energies(ax, trace, title):
 
 
 def sweep(policy_path, out, omegas, distance, time_limit, workers, skip):
-  trials = [Trial(*constant_command(round(float(w), 6)), distance=distance,
+  trials = [Trial(*evaluation.constant_command(round(float(w), 6)), distance=distance,
                   time_limit=time_limit, label={'omega_v': round(float(w), 6)})
             for w in omegas]
   rows = [measure(row, trace, skip)
           for row, trace in run_trials(trials, policy_path, workers, 'sweep')]
-  write_csv(os.path.join(out, 'sweep.csv'), rows)
+  csvfile.write(os.path.join(out, 'sweep.csv'), rows)
   plt = _pyplot()
   w = np.array([r['omega_v'] for r in rows])
   fig, ax = plt.subplots(figsize=(7, 4))
@@ -235,7 +222,7 @@ def sweep(policy_path, out, omegas, distance, time_limit, workers, skip):
 
 
 def energy(policy_path, out, duration, workers, skip):
-  trials = [Trial(*constant_command(w), time_limit=duration,
+  trials = [Trial(*evaluation.constant_command(w), time_limit=duration,
                   label={'command': g, 'omega_v': w}) for g, w in (('walk', WALK), ('run', RUN))]
   results = run_trials(trials, policy_path, workers, 'energy')
   plt = _pyplot()
@@ -244,7 +231,7 @@ def energy(policy_path, out, duration, workers, skip):
   for ax, (row, trace) in zip(axes, results):
     window = trace.time >= max(trace.time[-1] - 2.0, trace.time[0])
     labels = gait.phases(trace.contacts)
-    write_csv(os.path.join(out, f'energy_{row["command"]}.csv'), [
+    csvfile.write(os.path.join(out, f'energy_{row["command"]}.csv'), [
         dict(time=float(t), **{n: float(e) for n, e in zip(ENERGY_NAMES, es)},
              x_dot=float(v), phase=p)
         for t, es, v, p in zip(trace.time, trace.energies, trace.x_dot, labels)])
@@ -274,7 +261,7 @@ def noise_robustness(policy_path, out, trials_per_case, time_limit, workers):
                             seed=seed, label={'gait': g, 'observation': group, 'seed': seed}))
   per_trial = [dict(row, success=int(row['reached'] and not row['fell']))
                for row, _ in run_trials(trials, policy_path, workers, 'noise')]
-  write_csv(os.path.join(out, 'noise_trials.csv'), per_trial)
+  csvfile.write(os.path.join(out, 'noise_trials.csv'), per_trial)
   rows = []
   for g in ('walk', 'run'):
     for group in noise.GROUPS:
@@ -282,7 +269,7 @@ def noise_robustness(policy_path, out, trials_per_case, time_limit, workers):
       rows.append(dict(gait=g, observation=group, sigma=noise.SIGMA[g][group],
                        trials=len(cases), successes=sum(r['success'] for r in cases),
                        rate=float(np.mean([r['success'] for r in cases]))))
-  write_csv(os.path.join(out, 'noise.csv'), rows)
+  csvfile.write(os.path.join(out, 'noise.csv'), rows)
   plt = _pyplot()
   fig, ax = plt.subplots(figsize=(8, 3.5))
   names = list(noise.GROUPS)
@@ -305,7 +292,7 @@ def step_heights(policy_path, out, step_max_mm, distance, time_limit, workers):
             for g, w in (('walk', WALK), ('run', RUN)) for mm in range(step_max_mm + 1)]
   rows = [dict(row, success=int(row['reached'] and not row['fell']))
           for row, _ in run_trials(trials, policy_path, workers, 'steps')]
-  write_csv(os.path.join(out, 'steps.csv'), rows)
+  csvfile.write(os.path.join(out, 'steps.csv'), rows)
   best = {}
   for g in ('walk', 'run'):
     ok = [r['success'] for r in rows if r['gait'] == g]
@@ -324,7 +311,7 @@ def step_heights(policy_path, out, step_max_mm, distance, time_limit, workers):
   fig.savefig(os.path.join(out, 'steps.png'), dpi=120, bbox_inches='tight')
   plt.close('all')
   summary = [dict(gait=g, largest_step_mm=best[g]) for g in ('walk', 'run')]
-  write_csv(os.path.join(out, 'steps_summary.csv'), summary)
+  csvfile.write(os.path.join(out, 'steps_summary.csv'), summary)
   print_table(summary, ['gait', 'largest_step_mm'])
   return summary
 
@@ -346,7 +333,7 @@ def transitions(policy_path, out, workers, skip):
     last_change = ramp + (suite.RETURN_DELAY if profile == 'walk_run_walk' else 0.0)
     start = int(np.searchsorted(trace.time, last_change))
     converge = gait.steps_to_converge(trace.contacts, start, TRANSITIONS[profile])
-    write_csv(os.path.join(out, f'transition_{profile}.csv'), [
+    csvfile.write(os.path.join(out, f'transition_{profile}.csv'), [
         dict(time=float(t), omega_v=float(w), x_dot=float(v), theta=float(th), phase=p,
              thigh_r_x=float(c[0, 0]), thigh_r_z=float(c[0, 1]),
              **{n: float(e) for n, e in zip(ENERGY_NAMES, es)})
@@ -365,7 +352,7 @@ def transitions(policy_path, out, workers, skip):
     cycle_ax.set_ylabel('z [m]')
     cycle_ax.legend(fontsize=7)
     rows.append(dict(row, steps_to_converge=-1 if converge is None else converge,
-                     final_gait=gait.classify(trace.contacts[start:])))
+                     final_gait=gait.classify(trace.contacts[trace.time >= trace.time[-1] - 5.0])))
   theta_ax.set_xlabel('time [s]')
   theta_ax.set_ylabel('θ [rad]')
   theta_ax.set_title('Fig. 12: hip pitch during transitions')
@@ -375,7 +362,7 @@ def transitions(policy_path, out, workers, skip):
   theta_fig.savefig(os.path.join(out, 'theta.png'), dpi=120, bbox_inches='tight')
   cycle_fig.savefig(os.path.join(out, 'limit_cycles.png'), dpi=120, bbox_inches='tight')
   plt.close('all')
-  write_csv(os.path.join(out, 'transition_summary.csv'), rows)
+  csvfile.write(os.path.join(out, 'transition_summary.csv'), rows)
   print_table(rows, ['profile', 'distance', 'fell', 'steps_to_converge', 'final_gait'])
   return rows
 
@@ -387,7 +374,7 @@ def video(policy_path, out, scenario, duration, fps=25, size=(240, 320)):
   if scenario in TRANSITIONS:
     task, kwargs = 'transition', {'profile': scenario}
   else:
-    task, kwargs = constant_command(WALK if scenario == 'walk' else RUN)
+    task, kwargs = evaluation.constant_command(WALK if scenario == 'walk' else RUN)
   env = suite.load('passive_biped', task, task_kwargs=kwargs,
                    environment_kwargs={'time_limit': duration})
   act = policy_lib.load(policy_path)
@@ -422,12 +409,13 @@ def report(policy_path, out, config):
     results[name] = run_experiment(name, policy_path, folder, config)
   moving = [r for r in results['sweep'] if not r['fell'] and r['mean_speed'] > 0.05]
   speeds = [r['mean_speed'] for r in moving]
-  walk_row = results['sweep'][0]
+  walk_row = min(results['sweep'], key=lambda r: abs(r['omega_v'] - WALK))
   transition = {r['profile']: r for r in results['transition']}
   steps = {r['gait']: r['largest_step_mm'] for r in results['steps']}
   ours = {
       'speed range [m/s]': f'{min(speeds):.2f}–{max(speeds):.2f}' if speeds else 'no gait',
-      'walking speed at ω_v = 0 [m/s]': (f'{walk_row["mean_speed"]:.2f} ({walk_row["gait"]}, '
+      'walking speed at ω_v = 0 [m/s]': (f'{walk_row["mean_speed"]:.2f} at ω_v = '
+                                         f'{walk_row["omega_v"]:g} ({walk_row["gait"]}, '
                                          f'fell={bool(walk_row["fell"])})'),
       'Froude range (ẋ/√(gl))': (f'{gait.froude(min(speeds)):.2f}–{gait.froude(max(speeds)):.2f}'
                                  if speeds else '–'),

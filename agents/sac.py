@@ -188,6 +188,7 @@ class SAC:
     self.actor = Actor(obs_size, action_size, config.hidden)
     self.critic = TwinQ(obs_size, action_size, config.hidden)
     self.critic_target = TwinQ(obs_size, action_size, config.hidden)
+    self._actor_size = sum(p.numel() for p in self.actor.parameters())
     self.params = FlatParameters(self.actor, self.critic)
     self.target_params = FlatParameters(self.critic_target)
     self.target_params.data.copy_(self.params.data[self._actor_size:])
@@ -205,10 +206,6 @@ class SAC:
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
-
-  @property
-  def _actor_size(self):
-    return sum(p.numel() for p in self.actor.parameters())
 
   @property
   def alpha(self):
@@ -282,7 +279,7 @@ class SAC:
       deviation = here - there[:, self.mirror[1]]
       actor_loss = actor_loss + self.symmetry_loss_weight * (deviation**2).sum(-1).mean()
       g = 2 * self.symmetry_loss_weight / batch * deviation
-      grad_det = torch.cat([g, -g[:, self.mirror[1]]])
+      grad_det = torch.cat([g, -g[:, torch.argsort(self.mirror[1])]])
       grad_mean = grad_mean + grad_det * (1 - det**2)
     in_range = (raw_log_std[:n_grad] >= LOG_STD_MIN) & (raw_log_std[:n_grad] <= LOG_STD_MAX)
     upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)

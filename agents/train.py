@@ -12,7 +12,6 @@ import csv
 import dataclasses
 import json
 import os
-import sys
 import time
 
 import numpy as np
@@ -20,7 +19,8 @@ import torch
 from absl import app, flags, logging
 
 import biped_suite
-from agents import checkpoint, evaluation, policy
+from agents import checkpoint, csvfile, evaluation, policy
+from agents.progress import ProgressLine
 from agents.replay import Replay
 from agents.sac import SAC, Config
 from biped_suite import curriculum, rewards, suite
@@ -94,8 +94,7 @@ class CsvLog:
 
   def write(self, row):
     with open(self.path, 'a', newline='') as f:
-      csv.DictWriter(f, self.fields).writerow(
-          {k: (f'{v:.6g}' if isinstance(v, float) else v) for k, v in row.items()})
+      csv.DictWriter(f, self.fields).writerow(csvfile.format_row(row))
 
 
 def task_kwargs(flag_values):
@@ -109,9 +108,8 @@ def evaluate(agent, flag_values, seed):
   actor = policy.Policy(agent.actor, {})
   results = []
   for omega_v in EVAL_COMMANDS:
-    env = suite.load('passive_biped', 'train', task_kwargs=dict(
-        random=seed, omega_v_range=(omega_v, omega_v),
-        weights=curriculum.PAPER.phases[-1].weights, **task_kwargs(flag_values)))
+    task, kwargs = evaluation.constant_command(omega_v, **task_kwargs(flag_values))
+    env = suite.load('passive_biped', task, task_kwargs=dict(random=seed, **kwargs))
     results.append((omega_v, evaluation.run_episode(env, actor)))
     env.close()
   agent.actor.train()
@@ -157,6 +155,10 @@ def train(flag_values):
   ckpt_path = os.path.join(workdir, checkpoint.CHECKPOINT)
   replay_path = os.path.join(workdir, checkpoint.REPLAY)
   resuming = flag_values.resume and os.path.exists(ckpt_path)
+  if not resuming and os.path.exists(ckpt_path):
+    raise ValueError(f'{workdir} holds a checkpoint of an earlier run: pass --resume to '
+                     'continue it, or use another --workdir')
+  last_eval = 0
   if resuming:
     state = checkpoint.load(ckpt_path)
     # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
@@ -167,15 +169,10 @@ def train(flag_values):
       raise ValueError(f'{ckpt_path} was written with other values of {differ}')
     agent.load_state_dict(state['agent'])
     step, episode, wall_before = state['step'], state['episode'], state['wall_s']
+    last_eval = state.get('last_eval', step)
     torch.set_rng_state(state['torch_rng'])
     checkpoint.set_numpy_rng_state(env.random_state, state['env_rng'])
-    if os.path.exists(replay_path):
-      try:
-        replay.load_state_dict(checkpoint.load(replay_path))
-      except checkpoint.CheckpointError as e:
-        logging.warning('%s; continuing with a refilled replay buffer', e)
-    else:
-      logging.warning('no %s: continuing with a refilled replay buffer', replay_path)
+    _load_replay(replay, replay_path, step)
     logging.info('resumed at step %d (episode %d)', step, episode)
   with open(os.path.join(workdir, 'config.json'), 'w') as f:
     json.dump(run_config, f, indent=2)
@@ -185,9 +182,9 @@ def train(flag_values):
   writer = _tensorboard(workdir)
 
   def save_checkpoint():
-    checkpoint.save(replay_path, replay.state_dict())
+    checkpoint.save(replay_path, {**replay.state_dict(), 'step': step})
     checkpoint.save(ckpt_path, {
-        'agent': agent.state_dict(), 'step': step, 'episode': episode,
+        'agent': agent.state_dict(), 'step': step, 'episode': episode, 'last_eval': last_eval,
         'wall_s': wall_before + time.time() - start, 'config': run_config,
         'torch_rng': torch.get_rng_state(),
         'env_rng': checkpoint.numpy_rng_state(env.random_state)})
@@ -195,8 +192,11 @@ def train(flag_values):
 
   start = time.time()
   first_step = step
-  last_checkpoint, last_eval, last_progress = step, step, start
-  refill_until = step + (flag_values.learning_starts if len(replay) == 0 else 0)
+  last_checkpoint = step
+  progress = ProgressLine(flag_values.progress_every)
+  # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
+  refill_until = (max(step, flag_values.learning_starts) if len(replay)
+                  else step + flag_values.learning_starts)
   phase = phase_at(step)
   env.task.set_phase(phase)
   agent.symmetry_loss_weight = phase.weights.omega_s if flag_values.symmetry == 'loss' else 0.0
@@ -222,7 +222,7 @@ def train(flag_values):
     ep_length += 1
     ep_speed += abs(float(next_obs[0]))
     if step >= refill_until:
-      metrics = agent.update(*replay.sample(flag_values.batch_size))
+      metrics = agent.update(*replay.sample(config.batch_size))
       window_updates += 1
     obs = next_obs
 
@@ -261,22 +261,36 @@ def train(flag_values):
       time_step = env.reset()
       obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
 
-    now = time.time()
-    if now - last_progress >= flag_values.progress_every or step >= total:
-      elapsed = now - start
-      speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
-      eta = format_duration((total - step) / speed) if speed > 0 else '?'
-      end = '\r' if sys.stderr.isatty() else '\n'
-      sys.stderr.write(f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} '
-                       f'episode {episode} return {last_return:.1f} | {speed:.0f} steps/s | '
-                       f'ETA {eta}   {end}')
-      sys.stderr.flush()
-      last_progress = now
+    elapsed = time.time() - start
+    speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
+    eta = format_duration((total - step) / speed) if speed > 0 else '?'
+    progress.show(f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} episode '
+                  f'{episode} return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}',
+                  force=step >= total)
   if step - last_checkpoint > 0:
-    save_checkpoint()
-  sys.stderr.write('\n')
+    save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
+  progress.close()
+  if writer is not None:
+    writer.close()
   env.close()
   return agent
+
+
+def _load_replay(replay, path, step):
+  """Fills `replay` from `path` if it is there, whole, and from the checkpoint's `step`."""
+  if not os.path.exists(path):
+    logging.warning('no %s: continuing with a refilled replay buffer', path)
+    return
+  try:
+    state = checkpoint.load(path)
+  except checkpoint.CheckpointError as e:
+    logging.warning('%s; continuing with a refilled replay buffer', e)
+    return
+  if state.get('step', step) != step:  # killed between the replay and the checkpoint write
+    logging.warning('%s is from step %d, the checkpoint from %d: continuing with a refilled '
+                    'replay buffer', path, state['step'], step)
+    return
+  replay.load_state_dict(state)
 
 
 def _tensorboard(workdir):

@@ -27,13 +27,22 @@ def environment_rate(env, actions):
   return len(actions) / (time.perf_counter() - start)
 
 
-def raw_rate(model, n_sub_steps, actions):
-  """Control steps/s of bare `mj_step` calls, `n_sub_steps` per control step."""
+def raw_rate(env, n_sub_steps, actions):
+  """Control steps/s of bare `mj_step` calls, `n_sub_steps` per control step, on the
+  environment's compiled model from its initial state (both feet on the ground), resetting
+  to it wherever the environment's episodes end."""
+  model = env.physics.model.ptr
+  initial = mujoco.MjData(model)
+  env.reset()
+  mujoco.mj_copyData(initial, model, env.physics.data.ptr)
   data = mujoco.MjData(model)
+  mujoco.mj_copyData(data, model, initial)
   start = time.perf_counter()
   for action in actions:
     data.ctrl[:] = action
     mujoco.mj_step(model, data, nstep=n_sub_steps)
+    if abs(data.qpos[2]) > 1.4:  # the hip pitch: a fall ends the environment's episode too
+      mujoco.mj_copyData(data, model, initial)
   return len(actions) / (time.perf_counter() - start)
 
 
@@ -42,9 +51,8 @@ def main(argv):
   env = suite.load('passive_biped', 'walk', task_kwargs={'random': 0})
   actions = np.random.RandomState(0).uniform(-1, 1, size=(_STEPS.value, 2))
   n_sub_steps = round(env.control_timestep() / env.physics.timestep())
-  model = env.physics.model.ptr
   env_best = max(environment_rate(env, actions) for _ in range(_REPEATS.value))
-  raw_best = max(raw_rate(model, n_sub_steps, actions) for _ in range(_REPEATS.value))
+  raw_best = max(raw_rate(env, n_sub_steps, actions) for _ in range(_REPEATS.value))
   print(f'substeps per control step: {n_sub_steps}')
   print(f'environment walk: {env_best:9.0f} control steps/s')
   print(f'raw mj_step:      {raw_best:9.0f} control steps/s')

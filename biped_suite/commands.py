@@ -39,11 +39,6 @@ class Schedule:
     self._times = np.array(times)
     self._values = np.array([v for _, v in knots])
 
-  @classmethod
-  def ramp(cls, start, end, ramp_start, ramp_duration):
-    """`start` until `ramp_start` [s], then linearly to `end` over `ramp_duration` [s]."""
-    return cls([(ramp_start, start), (ramp_start + ramp_duration, end)])
-
   def initialize_episode(self, random_state):
     del random_state
 

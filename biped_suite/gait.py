@@ -13,13 +13,12 @@ import dataclasses
 
 import numpy as np
 
+from biped_suite.walker import LEG_LENGTH, TOTAL_MASS as MASS
+
 GRAVITY = 9.81            # g [m/s²]
-MASS = 40.0               # m, the biped's total mass [kg]
-LEG_LENGTH = 0.8          # l [m]
 PERIODIC_CV = 0.35        # largest coefficient of variation of a periodic per-cycle ratio
 ABSENT_FRACTION = 0.01    # a phase below this fraction of all samples counts as absent
 MIN_CYCLES = 3            # fewer complete cycles than this: the gait cannot be classed
-PHASES = ('R', 'L', 'DS', 'F')
 GAITS = ('walk', 'run', 'transient', 'none')
 
 
@@ -163,19 +162,22 @@ def summarise(trace, skip=0.0):
     raise ValueError(f'the trace is shorter than skip = {skip} s')
   time, x = trace.time[keep], trace.x[keep]
   contacts = trace.contacts[keep]
-  dt = float(np.median(np.diff(trace.time))) if len(trace) > 1 else 0.0
+  dt = float(np.median(np.diff(time)))
   distance = float(x[-1] - x[0])
   ds, flight = cycle_ratios(contacts)
   speed = mean_speed(x, time)
-  positive = max(distance, 1e-9)  # energetics per metre are undefined for no progress
+  if distance > 0:  # the work of the N − 1 control steps that cover the distance
+    cot = cost_of_transport(trace.force[keep][1:], trace.h_dot[keep][1:], dt, distance)
+    voe = variation_of_energy(trace.energies[keep, 3], distance)
+  else:  # per metre is undefined without progress
+    cot = voe = float('nan')
   return Summary(
       distance=distance, duration=float(time[-1] - time[0]), mean_speed=speed,
       froude=float(froude(speed)),
       ds_ratio=float(np.mean(ds)) if len(ds) else float('nan'),
       f_ratio=float(np.mean(flight)) if len(flight) else float('nan'),
       gait=classify(contacts),
-      cost_of_transport=cost_of_transport(trace.force[keep], trace.h_dot[keep], dt, positive),
-      variation_of_energy=variation_of_energy(trace.energies[keep, 3], positive),
+      cost_of_transport=cot, variation_of_energy=voe,
       kinetic_potential_correlation=kinetic_potential_correlation(
           trace.energies[keep, 0], trace.energies[keep, 1], contacts),
       steps=int(len(steps(contacts))))

@@ -61,11 +61,3 @@ def reward_terms(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot,
       'alive': weights.C2,
       'leg': weights.omega_l * f_leg(phi_r_dot, phi_l_dot, weights.C3),
   }
-
-
-def reward(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot, normalise=True,
-           forward_threshold=0.0):
-  """Eq. 2 without ω_s·f_sym: the scaled sum of `reward_terms`."""
-  terms = reward_terms(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot,
-                       forward_threshold)
-  return support_scale(omega_v, normalise) * sum(terms.values())

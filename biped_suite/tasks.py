@@ -185,6 +185,7 @@ class Train(Locomotion):
     super().__init__(command=commands.Uniform(*omega_v_range), weights=weights, **kwargs)
 
   def set_phase(self, phase):
-    """Switches to a `curriculum.Phase`: its ω_v range and reward weights, from the next episode."""
+    """Switches to a `curriculum.Phase`: its reward weights at once, its ω_v range from the next
+    episode's draw. Call it between episodes."""
     self.command.set_range(*phase.omega_v_range)
     self.weights = phase.weights

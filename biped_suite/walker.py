@@ -27,6 +27,7 @@ LEG_LENGTH = 0.8          # l, hip axis to sole at h = d = 0 [m].
 FOOT_RADIUS = LEG_LENGTH / 3  # r, radius of the arc-shaped foot [m].
 FOOT_SPHERE_RADIUS = 0.012    # radius of each of the 20 spheres that make the arc [m].
 ACTUATOR_FORCE = 600.0    # F, the largest force of each linear actuator [N].
+TOTAL_MASS = 40.0         # m_hip + 2·(m_thigh + m_tibia + m_foot) [kg].
 K_HIP = 25.0              # hip torsional spring [N·m/rad].
 C_HIP = 2.0               # hip torsional damper [N·m·s/rad].
 LEGS = ('r', 'l')
@@ -81,10 +82,6 @@ class PassiveBiped(composer.Entity):
 
   def joint(self, name):
     return self._mjcf_root.find('joint', name)
-
-  def foot_geoms(self, leg):
-    """The sphere geoms of foot `leg` ('r' or 'l')."""
-    return tuple(self._mjcf_root.find('body', f'foot_{leg}').find_all('geom'))
 
   def joint_addresses(self, physics, names):
     """(qpos addresses, qvel addresses) of the joints `names` in the compiled model."""

@@ -59,7 +59,7 @@ def test_commands_validate_their_values():
     commands.Schedule([(1.0, 0.0), (0.5, 2.5)])
   with pytest.raises(ValueError, match='low <= high'):
     commands.Uniform(2.0, 1.0)
-  ramp = commands.Schedule.ramp(0.0, 2.5, ramp_start=1.0, ramp_duration=0.6)
+  ramp = commands.Schedule([(1.0, 0.0), (1.6, 2.5)])
   assert [ramp(t) for t in (0.0, 1.0, 1.3, 1.6, 9.0)] == pytest.approx([0, 0, 1.25, 2.5, 2.5])
 
 

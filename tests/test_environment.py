@@ -3,7 +3,6 @@
 import logging
 
 import dm_env
-import mujoco
 import numpy as np
 import pytest
 
@@ -119,8 +118,13 @@ def test_energy_matches_mujoco_and_hand_computed_springs(env):
   e = biped_suite.energies(physics)
   assert e.elastic == pytest.approx(expected)
   assert e.kinetic == 0.0
-  # m·g·z for every body: the hip at z = 2 m, the rest below it.
-  assert e.potential == pytest.approx(-physics.model.body_mass @ physics.data.xipos[:, 2] * -9.81)
+  # Lifting the whole rigid pose by 0.5 m adds m·g·Δz = 40 kg · 9.81 m/s² · 0.5 m.
+  with physics.reset_context():
+    physics.named.data.qpos[PREFIX + 'root_z'] = 2.5
+    physics.named.data.qpos[PREFIX + 'contraction_r'] = 0.01
+    physics.named.data.qpos[PREFIX + 'wobble_r'] = 0.02
+    physics.named.data.qpos[PREFIX + 'hip_l'] = 0.1
+  assert biped_suite.energies(physics).potential - e.potential == pytest.approx(40 * 9.81 * 0.5)
 
 
 def test_the_episode_ends_with_discount_zero_when_the_hip_tilts_past_1_4_rad(env):

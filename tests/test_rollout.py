@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from agents import policy, rollout
+from agents import csvfile, policy, rollout
 from agents.sac import Actor
 
 TINY = dict(omega_max=0.01, omega_step=0.01, distance=1.0, time_limit=1.5, trials=1,
@@ -50,7 +50,11 @@ def test_report_writes_every_experiment_with_the_promised_columns(tmp_path):
               'transition/limit_cycles.png', 'transition/theta.png'):
     assert_png(out / png)
   summary = (out / 'summary.md').read_text()
-  assert '| largest step, walking [cm] |' in summary and '0.51–3.02' in summary
+  # The zero policy stands on its joint limits: no gait, no step crossed, no transition.
+  assert '| speed range [m/s] | no gait | 0.51–3.02 |' in summary
+  assert '| largest step, walking [cm] | none (fails on flat ground) | 1.0 |' in summary
+  assert '| walk→run steps to converge | not settled | < 2 |' in summary
+  assert '| x_dot | 0/1 | 0/1 |' in summary
 
 
 def test_a_policy_file_runs_and_the_zero_policy_does_not_walk(tmp_path):
@@ -110,7 +114,7 @@ def test_a_malformed_policy_file_fails_before_writing(tmp_path):
 def test_an_experiment_that_fails_midway_leaves_no_partial_output(tmp_path, monkeypatch):
   def broken(*args, **kwargs):
     raise RuntimeError('simulated crash')
-  monkeypatch.setattr(rollout, 'write_csv', broken)
+  monkeypatch.setattr(csvfile, 'write', broken)
   with pytest.raises(RuntimeError, match='simulated'):
     run('energy', tmp_path / 'out')
   assert os.listdir(tmp_path) == []

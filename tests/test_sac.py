@@ -37,8 +37,8 @@ def reference_losses(agent, obs, action, reward, next_obs, discount, seed):
   mean, log_std = actor.distribution(torch.cat(rows + [next_obs]))
   u = mean + log_std.exp() * torch.randn_like(mean)
   a = torch.tanh(u)
-  logp = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u)
-          - torch.log(1 - a**2)).sum(-1)
+  log_sech_squared = -2 * (u.abs() + torch.log1p(torch.exp(-2 * u.abs())) - math.log(2))
+  logp = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u) - log_sech_squared).sum(-1)
   alpha = float(agent.alpha)
   with torch.no_grad():
     target = reward + config.gamma * discount * (
@@ -55,13 +55,16 @@ def reference_losses(agent, obs, action, reward, next_obs, discount, seed):
   return critic_loss, actor_loss, q, logp[:n], grads
 
 
-@pytest.mark.parametrize('symmetry_loss_weight', [0.0, 0.15])
-def test_hand_written_gradients_match_autograd(symmetry_loss_weight):
+@pytest.mark.parametrize('symmetry_loss_weight, clamped', [(0.0, False), (0.15, False),
+                                                          (0.0, True)])
+def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
   torch.manual_seed(0)
   agent = SAC(OBS, ACT, Config(alpha=0.3, gamma=0.9,
                                symmetry_loss_weight=symmetry_loss_weight), mirror=MIRROR)
   for _ in range(3):  # move off the initial weights
     agent.update(*batch(seed=5))
+  if clamped:  # log σ of a_r far above LOG_STD_MAX: its clamp passes no gradient
+    agent.actor.head.bias[2] = 10.0
   data = batch()
   torch.manual_seed(1)
   critic_loss, actor_loss, q, log_prob = agent.gradients(*data)

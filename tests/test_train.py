@@ -47,7 +47,7 @@ def test_the_binary_runs_with_each_flag_combination(tmp_path, overrides):
   with open(tmp_path / 'log.csv') as f:
     header, *rows = f.read().splitlines()
   assert header.split(',') == list(train.LOG_FIELDS)
-  assert rows and int(rows[-1].split(',')[0]) <= 300
+  assert rows and checkpoint.load(str(tmp_path / 'checkpoint.pt'))['step'] == 300
   phases = {row.split(',')[1] for row in rows}
   if overrides.get('curriculum') == 'scaled' and not overrides.get('without_lp1'):
     assert 'LP1' in phases
@@ -64,21 +64,32 @@ def test_evaluation_rows_cover_the_three_commands(tmp_path):
   assert [float(r.split(',')[2]) for r in rows[:3]] == [0.0, 1.0, 2.5]
 
 
-def test_resume_refuses_changed_flags_and_refills_a_missing_replay(tmp_path, caplog):
+def test_resume_refuses_changed_flags_and_stale_workdirs(tmp_path):
   run_in_process(tmp_path, total_steps=200)
   with pytest.raises(ValueError, match='seed'):
     run_in_process(tmp_path, total_steps=300, resume=True, seed=5)
+  with pytest.raises(ValueError, match='--resume'):
+    run_in_process(tmp_path, total_steps=300)          # would overwrite the earlier run's logs
+  assert checkpoint.load(str(tmp_path / 'checkpoint.pt'))['step'] == 200
+
+
+def test_resume_refills_a_missing_or_mismatched_replay(tmp_path, caplog):
+  run_in_process(tmp_path, total_steps=200)
   os.remove(tmp_path / 'replay.pt')
-  agent = run_in_process(tmp_path, total_steps=300, resume=True)
-  assert 'refilled replay' in caplog.text
-  state = checkpoint.load(str(tmp_path / 'checkpoint.pt'))
-  assert state['step'] == 300
-  assert agent is not None
+  run_in_process(tmp_path, total_steps=300, resume=True)
+  assert 'no ' in caplog.text and 'refilled replay' in caplog.text
+  replay = checkpoint.load(str(tmp_path / 'replay.pt'))
+  assert replay['step'] == 300 and replay['size'] == 100   # refilled from step 200 on
+  caplog.clear()
+  checkpoint.save(str(tmp_path / 'replay.pt'), {**replay, 'step': 123})
+  run_in_process(tmp_path, total_steps=400, resume=True)
+  assert 'from step 123' in caplog.text
 
 
 def binary(workdir, total_steps):
+  # Checkpoints land before and after learning starts (step 300), so a kill can hit either.
   args = [sys.executable, '-m', 'agents.train', f'--workdir={workdir}',
-          f'--total_steps={total_steps}', '--learning_starts=100', '--checkpoint_every=100',
+          f'--total_steps={total_steps}', '--learning_starts=300', '--checkpoint_every=100',
           '--eval_every=1000000', '--replay_size=5000', '--resume']
   return args
 
@@ -99,10 +110,13 @@ def test_kill_then_resume_reproduces_the_uninterrupted_run(tmp_path):
   a = checkpoint.load(str(straight / 'checkpoint.pt'))
   b = checkpoint.load(str(killed / 'checkpoint.pt'))
   assert a['step'] == b['step'] == 900
-  for name, tensor in a['agent']['actor'].items():
-    torch.testing.assert_close(b['agent']['actor'][name], tensor, rtol=0, atol=0)
-  for name, tensor in a['agent']['critic'].items():
-    torch.testing.assert_close(b['agent']['critic'][name], tensor, rtol=0, atol=0)
+  for part in ('actor', 'critic', 'critic_target', 'optimizer'):
+    for name, value in a['agent'][part].items():
+      torch.testing.assert_close(b['agent'][part][name], value, rtol=0, atol=0)
+  torch.testing.assert_close(a['torch_rng'], b['torch_rng'], rtol=0, atol=0)
+  replay_a = checkpoint.load(str(straight / 'replay.pt'))
+  replay_b = checkpoint.load(str(killed / 'replay.pt'))
+  torch.testing.assert_close(replay_a['reward'], replay_b['reward'], rtol=0, atol=0)
   rows = lambda d: (d / 'log.csv').read_text().splitlines()
   strip = lambda lines: [','.join(l.split(',')[:8]) for l in lines]  # drop timings and losses
   assert strip(rows(straight)) == strip(rows(killed))
