@@ -171,3 +171,13 @@ def test_builtin_policies():
   a = policy.load('random', seed=1)(np.ones((4, 14)))
   assert a.shape == (4, 2) and np.all(np.abs(a) <= 1) and np.std(a) > 0
   np.testing.assert_array_equal(policy.load('random', seed=1)(np.ones((4, 14))), a)
+
+
+def test_learning_curve_plots_a_run_and_rejects_other_folders(tmp_path):
+  from agents import learning_curve  # pylint: disable=g-import-not-at-top
+  run_in_process(tmp_path / 'run', total_steps=200, eval_every=100)
+  out = learning_curve.plot(str(tmp_path / 'run'), str(tmp_path / 'curve.png'), window=2)
+  with open(out, 'rb') as f:
+    assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+  with pytest.raises(FileNotFoundError, match='training work folder'):
+    learning_curve.plot(str(tmp_path), str(tmp_path / 'x.png'), window=2)
