@@ -12,10 +12,6 @@ import os
 import numpy as np
 from absl import app, flags
 
-_WORKDIR = flags.DEFINE_string('workdir', None, 'A training work folder.')
-_OUT = flags.DEFINE_string('out', None, 'PNG path (default: WORKDIR/learning_curve.png).')
-_WINDOW = flags.DEFINE_integer('window', 50, 'Episodes in the running mean.')
-
 PHASE_COLOURS = {'LP1': 'tab:blue', 'LP2': 'tab:orange', 'LP3': 'tab:green'}
 
 
@@ -64,11 +60,17 @@ def plot(workdir, out, window):
 
 def main(argv):
   del argv
-  if not _WORKDIR.value:
+  values = flags.FLAGS
+  if not values.workdir:
     raise app.UsageError('--workdir is required')
-  out = _OUT.value or os.path.join(_WORKDIR.value, 'learning_curve.png')
-  print(plot(_WORKDIR.value, out, _WINDOW.value))
+  print(plot(values.workdir, values.out or os.path.join(values.workdir, 'learning_curve.png'),
+             values.window))
 
 
 if __name__ == '__main__':
+  # Defined here, not at import, so that the module can be imported beside agents.train,
+  # which owns --workdir in that process.
+  flags.DEFINE_string('workdir', None, 'A training work folder.')
+  flags.DEFINE_string('out', None, 'PNG path (default: WORKDIR/learning_curve.png).')
+  flags.DEFINE_integer('window', 50, 'Episodes in the running mean.')
   app.run(main)
