@@ -46,6 +46,8 @@ flags.DEFINE_enum('scenario', 'walk', ['walk', 'run', 'walk_to_run', 'run_to_wal
 flags.DEFINE_integer('workers', 2, 'Processes for the many-trial experiments.')
 
 WALK, RUN = suite.WALK_COMMAND, suite.RUN_COMMAND
+POLICY_TASK_OPTIONS = ('hip_spring', 'initial_speed', 'initial_leg_split', 'forward_threshold',
+                       'normalise')
 NOISE_GOAL = {'walk': 10.0, 'run': 20.0}  # metres after the noise starts (§3.1)
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
 PHASE_COLOURS = {'R': '#f7c6d9', 'L': '#bfe3f5', 'DS': '#b9a6d9', 'F': '#ffffff'}
@@ -88,10 +90,19 @@ def _load_worker_policy(path):
   _POLICY = policy_lib.load(path)
 
 
+def environment_options(policy):
+  """The task options a policy was trained with (initial state, hip springs, reward reading),
+  from its sidecar; experiments run from that initial state, as §3.1 does ("from the initial
+  state"). Built-in policies have none."""
+  config = policy.meta.get('config', {})
+  return {name: config[name] for name in POLICY_TASK_OPTIONS if name in config}
+
+
 def run_trial(trial, policy=None):
   """(label + Episode fields, Trace) of one `Trial` with `policy` (default: the worker's)."""
-  env = suite.load('passive_biped', trial.task, task_kwargs=dict(random=trial.seed,
-                                                                 **trial.task_kwargs),
+  policy = policy or _POLICY
+  kwargs = {**environment_options(policy), **trial.task_kwargs}
+  env = suite.load('passive_biped', trial.task, task_kwargs=dict(random=trial.seed, **kwargs),
                    environment_kwargs={'time_limit': trial.time_limit})
   recorder = Recorder()
   origin = []  # hip x when the goal starts counting
@@ -101,7 +112,7 @@ def run_trial(trial, policy=None):
       origin.append(evaluation.hip_x(e))
     return bool(origin) and evaluation.hip_x(e) - origin[0] >= trial.distance
 
-  episode = evaluation.run_episode(env, policy or _POLICY, until=reached, recorder=recorder)
+  episode = evaluation.run_episode(env, policy, until=reached, recorder=recorder)
   covered = episode.distance - origin[0] if origin else 0.0
   env.close()
   row = dict(trial.label, distance=episode.distance, duration=episode.duration,
@@ -375,9 +386,9 @@ def video(policy_path, out, scenario, duration, fps=25, size=(240, 320)):
     task, kwargs = 'transition', {'profile': scenario}
   else:
     task, kwargs = evaluation.constant_command(WALK if scenario == 'walk' else RUN)
-  env = suite.load('passive_biped', task, task_kwargs=kwargs,
-                   environment_kwargs={'time_limit': duration})
   act = policy_lib.load(policy_path)
+  env = suite.load('passive_biped', task, task_kwargs={**environment_options(act), **kwargs},
+                   environment_kwargs={'time_limit': duration})
   every = max(1, round(1 / (fps * env.control_timestep())))
   frames = []
   time_step, steps = env.reset(), 0

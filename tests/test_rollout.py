@@ -118,3 +118,14 @@ def test_an_experiment_that_fails_midway_leaves_no_partial_output(tmp_path, monk
   with pytest.raises(RuntimeError, match='simulated'):
     run('energy', tmp_path / 'out')
   assert os.listdir(tmp_path) == []
+
+
+def test_trials_start_from_the_initial_state_the_policy_was_trained_with(tmp_path):
+  path = str(tmp_path / 'p.safetensors')
+  policy.save(path, Actor(14, 2, 100), {'initial_speed': 0.5, 'seed': 3, 'hip_spring': 'leg_to_leg'})
+  loaded = policy.load(path)
+  assert rollout.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
+  assert rollout.environment_options(policy.load('zero')) == {}
+  trial = rollout.Trial(*rollout.evaluation.constant_command(0.0), time_limit=0.02)
+  _, trace = rollout.run_trial(trial, loaded)
+  assert trace.x_dot[0] == pytest.approx(0.5)   # recorded at reset, before the first step
