@@ -10,8 +10,11 @@ def write_atomically(path, write):
   os.makedirs(folder, exist_ok=True)
   handle, tmp = tempfile.mkstemp(dir=folder, prefix=os.path.basename(path) + '-', suffix='.tmp')
   os.close(handle)
+  umask = os.umask(0)
+  os.umask(umask)
   try:
     write(tmp)
+    os.chmod(tmp, 0o666 & ~umask)  # as open() would create it, not mkstemp's 0600
     os.replace(tmp, path)
   except BaseException:
     os.unlink(tmp)

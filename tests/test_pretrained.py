@@ -1,0 +1,33 @@
+"""The shipped policy walks 30 m at ω_v = 0 and runs 30 m at ω_v = 2.5 (short, deterministic)."""
+
+import os
+
+import pytest
+
+from agents import evaluation, policy, rollout
+
+POLICY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
+                      'pretrained', 'policy.safetensors')
+
+
+@pytest.fixture(scope='module')
+def shipped():
+  return policy.load(POLICY)
+
+
+def thirty_metres(shipped, omega_v):
+  trial = rollout.Trial(*evaluation.constant_command(omega_v), distance=30.0, time_limit=60.0)
+  row, trace = rollout.run_trial(trial, shipped)
+  return rollout.measure(row, trace, skip=2.0)
+
+
+def test_the_shipped_policy_covers_30_m_at_omega_v_0_without_falling(shipped):
+  result = thirty_metres(shipped, 0.0)
+  assert result['reached'] and not result['fell']
+  assert result['ds_ratio'] > 0.05          # double-stance phases in every cycle, on average
+
+
+def test_the_shipped_policy_runs_30_m_at_omega_v_2_5(shipped):
+  result = thirty_metres(shipped, 2.5)
+  assert result['reached'] and not result['fell']
+  assert result['gait'] == 'run' and result['mean_speed'] >= 1.8
