@@ -3,7 +3,8 @@
 Prints SAC updates/s of this agent at the paper's sizes (14-dim state, 2 actions, two hidden
 layers of 100, batch 256), the same for stable-baselines3's SAC with identical sizes when the
 `bench` extra is installed, end-to-end training steps/s of `agents.train` on the `train` task
-(one environment step + one update per step), and the ratios. `--threads` (of agents.train)
+(one environment step + one update per step) with the environment stepped inline and in a
+collector process beside the learner, and the ratios. `--threads` (of agents.train)
 sets torch threads for every measurement.
 """
 
@@ -68,8 +69,9 @@ def stable_baselines3_rate(updates):
   return updates / (time.perf_counter() - start)
 
 
-def end_to_end_rate(steps):
-  """Environment steps/s of `agents.train` (one update per step), from its own log's clock.
+def end_to_end_rate(steps, collector):
+  """Environment steps/s of `agents.train` (one update per step) with `collector` ('inline'
+  or 'process'), from its own log's clock.
 
   Measured between the first and the last episode that end after learning has started, so
   start-up, the random-action warm-up and compilation of the model are left out.
@@ -78,7 +80,7 @@ def end_to_end_rate(steps):
   with tempfile.TemporaryDirectory() as workdir:
     with flagsaver.flagsaver(workdir=workdir, total_steps=warmup + steps, learning_starts=warmup,
                              eval_every=10**9, checkpoint_every=10**9, replay_size=50_000,
-                             progress_every=10**9):
+                             progress_every=10**9, collector=collector):
       train.train(flags.FLAGS)
     with open(os.path.join(workdir, 'log.csv')) as f:
       rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
@@ -93,7 +95,8 @@ def main(argv):
   torch.set_num_threads(flags.FLAGS.threads)
   ours = this_agent_rate(_UPDATES.value)
   theirs = stable_baselines3_rate(_UPDATES.value)
-  steps = end_to_end_rate(_TRAIN_STEPS.value)
+  inline = end_to_end_rate(_TRAIN_STEPS.value, 'inline')
+  process = end_to_end_rate(_TRAIN_STEPS.value, 'process')
   print(f'torch threads: {flags.FLAGS.threads}')
   print(f'this SAC:               {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   if theirs is None:
@@ -101,8 +104,10 @@ def main(argv):
   else:
     print(f'stable-baselines3 SAC:  {theirs:8.1f} updates/s ({1e3 / theirs:.2f} ms/update)')
     print(f'ratio this / sb3:       {ours / theirs:8.2f}')
-  print(f'end-to-end training:    {steps:8.1f} steps/s '
-        f'(10M steps in {1e7 / steps / 3600:.1f} h)')
+  for name, steps in (('inline', inline), ('process', process)):
+    print(f'end-to-end, {name + ":":9s}   {steps:8.1f} steps/s '
+          f'(10M steps in {1e7 / steps / 3600:.1f} h)')
+  print(f'ratio process / inline: {process / inline:8.2f}')
 
 
 if __name__ == '__main__':

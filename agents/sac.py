@@ -54,11 +54,11 @@ class Actor(nn.Module):
     """The deterministic action tanh(mean)."""
     return torch.tanh(self.distribution(obs)[0])
 
-  def sample(self, obs):
+  def sample(self, obs, generator=None):
     """(action, log π(action|obs)) with the reparameterisation trick."""
     mean, log_std = self.distribution(obs)
     std = log_std.exp()
-    pre_tanh = mean + std * torch.randn_like(mean)
+    pre_tanh = mean + std * torch.randn(mean.shape, generator=generator)
     action = torch.tanh(pre_tanh)
     return action, squashed_log_prob(pre_tanh, mean, log_std)
 
@@ -206,6 +206,11 @@ class SAC:
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
+
+  @property
+  def actor_parameters(self):
+    """The actor's parameters as one flat tensor (a view: it changes with each update)."""
+    return self.params.data[:self._actor_size]
 
   @property
   def alpha(self):

@@ -14,16 +14,16 @@ import json
 import os
 import time
 
-import numpy as np
 import torch
 from absl import app, flags, logging
 
 import biped_suite
 from agents import checkpoint, csvfile, evaluation, policy
+from agents.collector import Collector, CollectorProcess, unpack
 from agents.progress import ProgressLine
 from agents.replay import Replay
 from agents.sac import SAC, Config
-from biped_suite import curriculum, rewards, suite
+from biped_suite import curriculum, suite
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string('workdir', None, 'Folder for logs, checkpoints and the policy file.')
@@ -57,8 +57,12 @@ flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
 flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
 flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
 flags.DEFINE_float('progress_every', 5.0, 'Seconds between progress lines.')
+flags.DEFINE_enum('collector', 'process', ['process', 'inline'],
+                  'Step the environment in a second process, beside the learner\'s update '
+                  '(process), or in this one (inline). The same transitions either way.')
 
 EVAL_COMMANDS = (0.0, 1.0, 2.5)
+SPEED_ONLY = {'collector'}  # flags that may change on --resume: they change no result
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
@@ -141,13 +145,11 @@ def train(flag_values):
               mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                       biped_suite.observation.MIRROR_ACTION_PERMUTATION))
   replay = Replay(flag_values.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
-  env = suite.load('passive_biped', 'train',
-                   task_kwargs=dict(random=flag_values.seed, **task_kwargs(flag_values)))
   run_config = {name: flag_values[name].value for name in (
       'total_steps', 'seed', 'curriculum', 'symmetry', 'learning_starts', 'replay_size',
       'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
       'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
-      'initial_leg_split', 'hip_spring')}
+      'initial_leg_split', 'hip_spring', 'collector')}
   run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
   run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
 
@@ -163,6 +165,7 @@ def train(flag_values):
     state = checkpoint.load(ckpt_path)
     # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
     extendable = {'total_steps'} if run_config['curriculum'] == 'paper' else set()
+    extendable |= SPEED_ONLY
     differ = sorted(k for k in run_config
                     if k not in extendable and state['config'].get(k) != run_config[k])
     if differ:
@@ -171,7 +174,6 @@ def train(flag_values):
     step, episode, wall_before = state['step'], state['episode'], state['wall_s']
     last_eval = state.get('last_eval', step)
     torch.set_rng_state(state['torch_rng'])
-    checkpoint.set_numpy_rng_state(env.random_state, state['env_rng'])
     _load_replay(replay, replay_path, step)
     logging.info('resumed at step %d (episode %d)', step, episode)
   with open(os.path.join(workdir, 'config.json'), 'w') as f:
@@ -186,93 +188,91 @@ def train(flag_values):
     checkpoint.save(ckpt_path, {
         'agent': agent.state_dict(), 'step': step, 'episode': episode, 'last_eval': last_eval,
         'wall_s': wall_before + time.time() - start, 'config': run_config,
-        'torch_rng': torch.get_rng_state(),
-        'env_rng': checkpoint.numpy_rng_state(env.random_state)})
+        'torch_rng': torch.get_rng_state(), **collector.state()})
     policy.save(os.path.join(workdir, 'policy.safetensors'), agent.actor, run_config)
 
+  make_collector = CollectorProcess if flag_values.collector == 'process' else Collector
+  collector = make_collector(task_kwargs(flag_values), flag_values.seed, flag_values.hidden,
+                             symmetry_reward=flag_values.symmetry == 'reward')
   start = time.time()
   first_step = step
   last_checkpoint = step
   progress = ProgressLine(flag_values.progress_every)
-  # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
-  refill_until = (max(step, flag_values.learning_starts) if len(replay)
-                  else step + flag_values.learning_starts)
-  phase = phase_at(step)
-  env.task.set_phase(phase)
-  agent.symmetry_loss_weight = phase.weights.omega_s if flag_values.symmetry == 'loss' else 0.0
-  time_step = env.reset()
-  obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
-  ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
-  window_start, window_updates, last_return = time.time(), 0, float('nan')
-  while step < total:
-    if step < refill_until:
-      action = torch.rand(biped_suite.ACTION_SIZE) * 2 - 1
-    else:
-      action = agent.act(obs[None])[0]
-    time_step = env.step(action.numpy())
-    reward = time_step.reward
-    omega_v = float(obs[-1])
-    if flag_values.symmetry == 'reward' and phase.weights.omega_s:
-      reward += (rewards.support_scale(omega_v, flag_values.normalise) * phase.weights.omega_s
-                 * float(agent.f_sym(obs[None])[0]))
-    next_obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
-    replay.add(obs, action, reward, next_obs, time_step.discount)
-    step += 1
-    ep_return += reward
-    ep_length += 1
-    ep_speed += abs(float(next_obs[0]))
-    if step >= refill_until:
-      metrics = agent.update(*replay.sample(config.batch_size))
-      window_updates += 1
-    obs = next_obs
+  try:
+    if resuming:
+      collector.load_state(state)
+    # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
+    refill_until = (max(step, flag_values.learning_starts) if len(replay)
+                    else step + flag_values.learning_starts)
+    phase = phase_at(step)
+    collector.set_phase(phase)
+    agent.symmetry_loss_weight = phase.weights.omega_s if flag_values.symmetry == 'loss' else 0.0
+    collector.reset()
+    collector.request(step < refill_until, agent.actor_parameters)
+    ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
+    window_start, window_updates, last_return = time.time(), 0, float('nan')
+    while step < total:
+      obs, action, reward, next_obs, discount, last = unpack(collector.result())
+      step += 1
+      if not last and step < total:  # step t + 1 runs while update t does
+        collector.request(step < refill_until, agent.actor_parameters)
+      replay.add(obs, action, reward, next_obs, discount)
+      ep_return += reward
+      ep_length += 1
+      ep_speed += abs(float(next_obs[0]))
+      if step >= refill_until:
+        metrics = agent.update(*replay.sample(config.batch_size))
+        window_updates += 1
 
-    if time_step.last():
-      episode += 1
-      now = time.time()
-      row = dict(step=step, phase=phase.name, episode=episode, omega_v=omega_v,
-                 episode_return=ep_return, episode_length=ep_length,
-                 mean_abs_x_dot=ep_speed / ep_length, fell=int(time_step.discount == 0),
-                 alpha=float(agent.alpha), updates_per_s=window_updates / (now - window_start),
-                 wall_s=wall_before + now - start,
-                 **{k: float(v) for k, v in metrics.items()})
-      log.write(row)
-      if writer is not None:
-        for key in ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha', *metrics):
-          writer.add_scalar(key, row[key], step)
-      last_return = ep_return
-      window_start, window_updates = now, 0
-      ep_return, ep_length, ep_speed = 0.0, 0, 0.0
-      if step - last_eval >= flag_values.eval_every or step >= total:
-        for command, result in evaluate(agent, flag_values, flag_values.seed):
-          eval_log.write(dict(step=step, phase=phase.name, omega_v=command,
-                              distance=result.distance, mean_speed=result.mean_speed,
-                              fell=int(result.fell), episode_return=result.episode_return))
-        last_eval = step
-      if step - last_checkpoint >= flag_values.checkpoint_every or step >= total:
-        save_checkpoint()
-        last_checkpoint = step
-      new_phase = phase_at(step)
-      if new_phase != phase:
-        logging.info('step %d: %s -> %s', step, phase.name, new_phase.name)
-        phase = new_phase
-        env.task.set_phase(phase)
-        if flag_values.symmetry == 'loss':
-          agent.symmetry_loss_weight = phase.weights.omega_s
-      time_step = env.reset()
-      obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
+      if last:
+        episode += 1
+        now = time.time()
+        row = dict(step=step, phase=phase.name, episode=episode, omega_v=float(obs[-1]),
+                   episode_return=ep_return, episode_length=ep_length,
+                   mean_abs_x_dot=ep_speed / ep_length, fell=int(discount == 0),
+                   alpha=float(agent.alpha), updates_per_s=window_updates / (now - window_start),
+                   wall_s=wall_before + now - start,
+                   **{k: float(v) for k, v in metrics.items()})
+        log.write(row)
+        if writer is not None:
+          for key in ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha', *metrics):
+            writer.add_scalar(key, row[key], step)
+        last_return = ep_return
+        window_start, window_updates = now, 0
+        ep_return, ep_length, ep_speed = 0.0, 0, 0.0
+        if step - last_eval >= flag_values.eval_every or step >= total:
+          for command, result in evaluate(agent, flag_values, flag_values.seed):
+            eval_log.write(dict(step=step, phase=phase.name, omega_v=command,
+                                distance=result.distance, mean_speed=result.mean_speed,
+                                fell=int(result.fell), episode_return=result.episode_return))
+          last_eval = step
+        if step - last_checkpoint >= flag_values.checkpoint_every or step >= total:
+          save_checkpoint()
+          last_checkpoint = step
+        new_phase = phase_at(step)
+        if new_phase != phase:
+          logging.info('step %d: %s -> %s', step, phase.name, new_phase.name)
+          phase = new_phase
+          collector.set_phase(phase)
+          if flag_values.symmetry == 'loss':
+            agent.symmetry_loss_weight = phase.weights.omega_s
+        if step < total:
+          collector.reset()
+          collector.request(step < refill_until, agent.actor_parameters)
 
-    elapsed = time.time() - start
-    speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
-    eta = format_duration((total - step) / speed) if speed > 0 else '?'
-    progress.show(f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} episode '
-                  f'{episode} return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}',
-                  force=step >= total)
-  if step - last_checkpoint > 0:
-    save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
-  progress.close()
-  if writer is not None:
-    writer.close()
-  env.close()
+      elapsed = time.time() - start
+      speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
+      eta = format_duration((total - step) / speed) if speed > 0 else '?'
+      progress.show(f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} episode '
+                    f'{episode} return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}',
+                    force=step >= total)
+    if step - last_checkpoint > 0:
+      save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
+  finally:
+    collector.close()
+    progress.close()
+    if writer is not None:
+      writer.close()
   return agent
 
 

@@ -16,6 +16,7 @@ from absl.testing import flagsaver
 
 import biped_suite
 from agents import checkpoint, policy, train
+from agents.collector import CollectorProcess
 from agents.sac import Actor
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -181,3 +182,33 @@ def test_learning_curve_plots_a_run_and_rejects_other_folders(tmp_path):
     assert f.read(8) == b'\x89PNG\r\n\x1a\n'
   with pytest.raises(FileNotFoundError, match='training work folder'):
     learning_curve.plot(str(tmp_path), str(tmp_path / 'x.png'), window=2)
+
+
+def test_the_collector_process_gives_the_inline_run_exactly(tmp_path):
+  inline, process = tmp_path / 'inline', tmp_path / 'process'
+  run_in_process(inline, total_steps=400, collector='inline', symmetry='reward',
+                 curriculum='scaled')
+  run_in_process(process, total_steps=400, collector='process', symmetry='reward',
+                 curriculum='scaled')
+  a = checkpoint.load(str(inline / 'checkpoint.pt'))
+  b = checkpoint.load(str(process / 'checkpoint.pt'))
+  for part in ('actor', 'critic', 'optimizer'):
+    for name, value in a['agent'][part].items():
+      torch.testing.assert_close(b['agent'][part][name], value, rtol=0, atol=0)
+  torch.testing.assert_close(a['noise_rng'], b['noise_rng'], rtol=0, atol=0)
+  replay_a = checkpoint.load(str(inline / 'replay.pt'))
+  replay_b = checkpoint.load(str(process / 'replay.pt'))
+  for name in ('obs', 'action', 'reward'):
+    torch.testing.assert_close(replay_a[name], replay_b[name], rtol=0, atol=0)
+
+
+def test_a_failing_collector_process_raises_its_error_here():
+  with pytest.raises(RuntimeError, match='unknown task_kwargs'):
+    CollectorProcess({'bogus': 1.0}, seed=0, hidden=8, symmetry_reward=False)
+  collector = CollectorProcess({}, seed=0, hidden=8, symmetry_reward=False)
+  try:
+    with pytest.raises(RuntimeError, match='before reset'):
+      collector.request(True, torch.zeros(collector.actor_size))
+      collector.result()
+  finally:
+    collector.close()
