@@ -50,6 +50,10 @@ flags.DEFINE_float('lr', 3e-4, 'Adam learning rate of actor and critics.')
 flags.DEFINE_integer('threads', 1, 'torch threads.')
 flags.DEFINE_bool('normalise', True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).')
 flags.DEFINE_list('fixed_omega_v_range', [], 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
+flags.DEFINE_list('omega_v_range', [], 'low,high: ω_v range of every phase (default: Table 2).')
+flags.DEFINE_string('init_from', None,
+                    'A checkpoint.pt whose networks and optimiser state start this run (at step '
+                    '0, with an empty replay that the policy, not random actions, fills).')
 flags.DEFINE_bool('without_lp1', False, 'Drop LP1 (Fig. 13F).')
 flags.DEFINE_bool('without_lp2', False, 'Drop LP2 (Fig. 13E).')
 flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is below this [m/s].')
@@ -72,14 +76,25 @@ EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'ep
 def build_curriculum(flag_values):
   """Table 2 with the ablations the flags ask for."""
   schedule = curriculum.PAPER
+  if flag_values.fixed_omega_v_range and flag_values.omega_v_range:
+    raise ValueError('pass --fixed_omega_v_range or --omega_v_range, not both')
   if flag_values.fixed_omega_v_range:
-    low, high = (float(v) for v in flag_values.fixed_omega_v_range)
-    schedule = schedule.with_omega_v_range((low, high), ('LP1', 'LP2'))
+    schedule = schedule.with_omega_v_range(_range(flag_values.fixed_omega_v_range),
+                                           ('LP1', 'LP2'))
+  if flag_values.omega_v_range:
+    schedule = schedule.with_omega_v_range(_range(flag_values.omega_v_range), schedule.names)
   if flag_values.without_lp1:
     schedule = schedule.without('LP1')
   if flag_values.without_lp2:
     schedule = schedule.without('LP2')
   return schedule
+
+
+def _range(values):
+  """(low, high) from a two-item flag list."""
+  if len(values) != 2:
+    raise ValueError(f'an ω_v range is two numbers low,high; got {values}')
+  return tuple(float(v) for v in values)
 
 
 class CsvLog:
@@ -149,7 +164,7 @@ def train(flag_values):
       'total_steps', 'seed', 'curriculum', 'symmetry', 'learning_starts', 'replay_size',
       'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
       'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
-      'initial_leg_split', 'hip_spring', 'collector')}
+      'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from')}
   run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
   run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
 
@@ -166,8 +181,11 @@ def train(flag_values):
     # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
     extendable = {'total_steps'} if run_config['curriculum'] == 'paper' else set()
     extendable |= SPEED_ONLY
-    differ = sorted(k for k in run_config
-                    if k not in extendable and state['config'].get(k) != run_config[k])
+    # A flag newer than the checkpoint must be at its default.
+    stored = {k: state['config'].get(k, json.loads(json.dumps(flag_values[k].default)))
+              for k in run_config if k != 'phases'}
+    stored['phases'] = state['config'].get('phases')
+    differ = sorted(k for k in run_config if k not in extendable and stored[k] != run_config[k])
     if differ:
       raise ValueError(f'{ckpt_path} was written with other values of {differ}')
     agent.load_state_dict(state['agent'])
@@ -176,6 +194,8 @@ def train(flag_values):
     torch.set_rng_state(state['torch_rng'])
     _load_replay(replay, replay_path, step)
     logging.info('resumed at step %d (episode %d)', step, episode)
+  elif flag_values.init_from:
+    _init_agent(agent, flag_values.init_from)
   with open(os.path.join(workdir, 'config.json'), 'w') as f:
     json.dump(run_config, f, indent=2)
   keep = step if resuming else None
@@ -202,20 +222,22 @@ def train(flag_values):
     if resuming:
       collector.load_state(state)
     # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
+    # A run that starts from trained networks fills its replay with the policy's actions.
     refill_until = (max(step, flag_values.learning_starts) if len(replay)
                     else step + flag_values.learning_starts)
+    uniform_until = 0 if flag_values.init_from else refill_until
     phase = phase_at(step)
     collector.set_phase(phase)
     agent.symmetry_loss_weight = phase.weights.omega_s if flag_values.symmetry == 'loss' else 0.0
     collector.reset()
-    collector.request(step < refill_until, agent.actor_parameters)
+    collector.request(step < uniform_until, agent.actor_parameters)
     ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
     window_start, window_updates, last_return = time.time(), 0, float('nan')
     while step < total:
       obs, action, reward, next_obs, discount, last = unpack(collector.result())
       step += 1
       if not last and step < total:  # step t + 1 runs while update t does
-        collector.request(step < refill_until, agent.actor_parameters)
+        collector.request(step < uniform_until, agent.actor_parameters)
       replay.add(obs, action, reward, next_obs, discount)
       ep_return += reward
       ep_length += 1
@@ -258,7 +280,7 @@ def train(flag_values):
             agent.symmetry_loss_weight = phase.weights.omega_s
         if step < total:
           collector.reset()
-          collector.request(step < refill_until, agent.actor_parameters)
+          collector.request(step < uniform_until, agent.actor_parameters)
 
       elapsed = time.time() - start
       speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
@@ -274,6 +296,16 @@ def train(flag_values):
     if writer is not None:
       writer.close()
   return agent
+
+
+def _init_agent(agent, path):
+  """Loads the networks, optimiser and α of the checkpoint at `path` into `agent`."""
+  state = checkpoint.load(path)
+  try:
+    agent.load_state_dict(state['agent'])
+  except (KeyError, RuntimeError) as e:
+    raise ValueError(f'{path} does not hold an agent of this size: {e}') from e
+  logging.info('networks from %s (step %d)', path, state.get('step', -1))
 
 
 def _load_replay(replay, path, step):

@@ -1,5 +1,6 @@
 """The training binary, checkpoints and policy files."""
 
+import csv
 import json
 import os
 import signal
@@ -212,3 +213,47 @@ def test_a_failing_collector_process_raises_its_error_here():
       collector.result()
   finally:
     collector.close()
+
+
+def test_init_from_starts_a_run_from_trained_networks(tmp_path):
+  run_in_process(tmp_path / 'first', total_steps=300)
+  first = str(tmp_path / 'first' / 'checkpoint.pt')
+  # No updates (learning starts after the end): the actor stays the one it started from.
+  run_in_process(tmp_path / 'second', total_steps=200, learning_starts=500, init_from=first)
+  a = checkpoint.load(first)['agent']['actor']
+  b = checkpoint.load(str(tmp_path / 'second' / 'checkpoint.pt'))['agent']['actor']
+  for name, value in a.items():
+    torch.testing.assert_close(b[name], value, rtol=0, atol=0)
+  config = json.loads((tmp_path / 'second' / 'config.json').read_text())
+  assert config['init_from'] == first
+  # The replay's first action is the actor's sample under the collector's noise stream.
+  replay = checkpoint.load(str(tmp_path / 'second' / 'replay.pt'))
+  actor = Actor(14, 2, 100)
+  actor.load_state_dict(a)
+  with torch.no_grad():
+    expected = actor.sample(replay['obs'][:1], generator=torch.Generator().manual_seed(0))[0]
+  torch.testing.assert_close(replay['action'][:1], expected)
+
+
+def test_init_from_rejects_a_bad_or_mismatched_checkpoint(tmp_path):
+  run_in_process(tmp_path / 'small', total_steps=150, hidden=16)
+  with pytest.raises(ValueError, match='does not hold an agent of this size'):
+    run_in_process(tmp_path / 'big', total_steps=150,
+                   init_from=str(tmp_path / 'small' / 'checkpoint.pt'))
+  (tmp_path / 'junk.pt').write_bytes(b'not a checkpoint')
+  with pytest.raises(checkpoint.CheckpointError):
+    run_in_process(tmp_path / 'other', total_steps=150, init_from=str(tmp_path / 'junk.pt'))
+
+
+def test_omega_v_range_sets_every_phase(tmp_path):
+  run_in_process(tmp_path, total_steps=300, omega_v_range=['0.5', '0.5'], curriculum='scaled')
+  with open(tmp_path / 'log.csv') as f:
+    rows = list(csv.DictReader(f))
+  assert rows and {float(r['omega_v']) for r in rows} == {0.5}
+  phases = json.loads((tmp_path / 'config.json').read_text())['phases']
+  assert [p['omega_v_range'] for p in phases] == [[0.5, 0.5]] * 3
+  with pytest.raises(ValueError, match='not both'):
+    run_in_process(tmp_path / 'x', total_steps=100, omega_v_range=['0', '1'],
+                   fixed_omega_v_range=['0', '1'])
+  with pytest.raises(ValueError, match='two numbers'):
+    run_in_process(tmp_path / 'y', total_steps=100, omega_v_range=['1'])
