@@ -51,6 +51,9 @@ flags.DEFINE_integer('threads', 1, 'torch threads.')
 flags.DEFINE_bool('normalise', True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).')
 flags.DEFINE_list('fixed_omega_v_range', [], 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
 flags.DEFINE_list('omega_v_range', [], 'low,high: ω_v range of every phase (default: Table 2).')
+flags.DEFINE_float('low_command_probability', 0.0,
+                   'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
+                   '(0: the paper).')
 flags.DEFINE_string('init_from', None,
                     'A checkpoint.pt whose networks and optimiser state start this run (at step '
                     '0, with an empty replay that the policy, not random actions, fills).')
@@ -119,7 +122,8 @@ class CsvLog:
 def task_kwargs(flag_values):
   return dict(normalise=flag_values.normalise, forward_threshold=flag_values.forward_threshold,
               initial_speed=flag_values.initial_speed,
-              initial_leg_split=flag_values.initial_leg_split, hip_spring=flag_values.hip_spring)
+              initial_leg_split=flag_values.initial_leg_split, hip_spring=flag_values.hip_spring,
+              low_command_probability=flag_values.low_command_probability)
 
 
 def evaluate(agent, flag_values, seed):
@@ -164,7 +168,8 @@ def train(flag_values):
       'total_steps', 'seed', 'curriculum', 'symmetry', 'learning_starts', 'replay_size',
       'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
       'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
-      'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from')}
+      'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from',
+      'low_command_probability')}
   run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
   run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
 

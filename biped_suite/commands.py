@@ -47,9 +47,13 @@ class Schedule:
 
 
 class Uniform:
-  """ω_v drawn uniformly from [low, high] at the start of every episode (§2.3.2)."""
+  """ω_v drawn uniformly from [low, high] at the start of every episode (§2.3.2); with
+  probability `low_probability` the episode gets ω_v = low instead (0: the paper)."""
 
-  def __init__(self, low, high):
+  def __init__(self, low, high, low_probability=0.0):
+    if not (isinstance(low_probability, (int, float)) and 0.0 <= low_probability <= 1.0):
+      raise ValueError(f'low_probability must be in [0, 1], got {low_probability!r}')
+    self.low_probability = float(low_probability)
     self.set_range(low, high)
     self.value = self.low
 
@@ -60,7 +64,11 @@ class Uniform:
     self.low, self.high = low, high
 
   def initialize_episode(self, random_state):
-    self.value = float(random_state.uniform(self.low, self.high))
+    # Without a low share no extra number is drawn: the paper's stream stays as it was.
+    if self.low_probability and random_state.uniform() < self.low_probability:
+      self.value = self.low
+    else:
+      self.value = float(random_state.uniform(self.low, self.high))
 
   def __call__(self, time):
     del time

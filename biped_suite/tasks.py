@@ -181,8 +181,12 @@ class Train(Locomotion):
   """§2.3.2: ω_v drawn uniformly per episode; reward weights and range settable between episodes."""
 
   def __init__(self, omega_v_range=curriculum.PAPER.phases[0].omega_v_range,
-               weights=curriculum.PAPER.phases[0].weights, **kwargs):
-    super().__init__(command=commands.Uniform(*omega_v_range), weights=weights, **kwargs)
+               weights=curriculum.PAPER.phases[0].weights, low_command_probability=0.0,
+               **kwargs):
+    """`low_command_probability`: share of episodes at the range's lowest ω_v instead of a
+    uniform draw (0, the paper's, by default)."""
+    super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability),
+                     weights=weights, **kwargs)
 
   def set_phase(self, phase):
     """Switches to a `curriculum.Phase`: its reward weights at once, its ω_v range from the next

@@ -63,6 +63,27 @@ def test_commands_validate_their_values():
   assert [ramp(t) for t in (0.0, 1.0, 1.3, 1.6, 9.0)] == pytest.approx([0, 0, 1.25, 2.5, 2.5])
 
 
+def test_uniform_command_with_a_low_share():
+  def draws(command, n=4000, seed=0):
+    random_state = np.random.RandomState(seed)
+    values = []
+    for _ in range(n):
+      command.initialize_episode(random_state)
+      values.append(command(0.0))
+    return np.array(values)
+  plain = draws(commands.Uniform(0.0, 2.5))
+  assert 0.0 < plain.min() and plain.max() < 2.5 and abs(plain.mean() - 1.25) < 0.05
+  # p = 0 draws exactly the paper's stream: one uniform number per episode.
+  expected = np.random.RandomState(0).uniform(0.0, 2.5, size=4000)
+  np.testing.assert_array_equal(plain, expected)
+  mixed = draws(commands.Uniform(0.5, 2.5, low_probability=0.3))
+  assert abs(np.mean(mixed == 0.5) - 0.3) < 0.03
+  assert mixed.min() == 0.5 and mixed.max() < 2.5
+  for bad in (-0.1, 1.5, float('nan')):
+    with pytest.raises(ValueError, match='low_probability'):
+      commands.Uniform(0.0, 1.0, low_probability=bad)
+
+
 def test_mirror_maps_exchange_legs_and_are_involutions():
   state = np.arange(14.0)
   mirrored = biped_suite.mirror_observation(state)
