@@ -55,8 +55,9 @@ flags.DEFINE_float('low_command_probability', 0.0,
                    'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
                    '(0: the paper).')
 flags.DEFINE_string('init_from', None,
-                    'A checkpoint.pt whose networks and optimiser state start this run (at step '
-                    '0, with an empty replay that the policy, not random actions, fills).')
+                    'A checkpoint.pt whose networks and optimiser state start this run at step 0; '
+                    'the replay.pt beside it, if any, is its replay, else the policy (not random '
+                    'actions) fills one for --learning_starts steps.')
 flags.DEFINE_bool('without_lp1', False, 'Drop LP1 (Fig. 13F).')
 flags.DEFINE_bool('without_lp2', False, 'Drop LP2 (Fig. 13E).')
 flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is below this [m/s].')
@@ -201,6 +202,7 @@ def train(flag_values):
     logging.info('resumed at step %d (episode %d)', step, episode)
   elif flag_values.init_from:
     _init_agent(agent, flag_values.init_from)
+    _init_replay(replay, os.path.join(os.path.dirname(flag_values.init_from), checkpoint.REPLAY))
   with open(os.path.join(workdir, 'config.json'), 'w') as f:
     json.dump(run_config, f, indent=2)
   keep = step if resuming else None
@@ -227,9 +229,12 @@ def train(flag_values):
     if resuming:
       collector.load_state(state)
     # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
-    # A run that starts from trained networks fills its replay with the policy's actions.
+    # A run that starts from trained networks fills its replay with the policy's actions, or
+    # learns at once from the replay it found beside them.
     refill_until = (max(step, flag_values.learning_starts) if len(replay)
                     else step + flag_values.learning_starts)
+    if flag_values.init_from and len(replay) and not resuming:
+      refill_until = step
     uniform_until = 0 if flag_values.init_from else refill_until
     phase = phase_at(step)
     collector.set_phase(phase)
@@ -311,6 +316,19 @@ def _init_agent(agent, path):
   except (KeyError, RuntimeError) as e:
     raise ValueError(f'{path} does not hold an agent of this size: {e}') from e
   logging.info('networks from %s (step %d)', path, state.get('step', -1))
+
+
+def _init_replay(replay, path):
+  """Fills `replay` from the `replay.pt` beside an --init_from checkpoint, if there is one."""
+  if not os.path.exists(path):
+    logging.info('no %s: the policy fills the replay first', path)
+    return
+  try:
+    replay.load_state_dict(checkpoint.load(path))
+  except (checkpoint.CheckpointError, ValueError, KeyError) as e:
+    logging.warning('%s not used (%s): the policy fills the replay first', path, e)
+    return
+  logging.info('replay from %s (%d transitions)', path, len(replay))
 
 
 def _load_replay(replay, path, step):

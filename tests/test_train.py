@@ -218,16 +218,26 @@ def test_a_failing_collector_process_raises_its_error_here():
 def test_init_from_starts_a_run_from_trained_networks(tmp_path):
   run_in_process(tmp_path / 'first', total_steps=300)
   first = str(tmp_path / 'first' / 'checkpoint.pt')
-  # No updates (learning starts after the end): the actor stays the one it started from.
+  first_replay = checkpoint.load(str(tmp_path / 'first' / 'replay.pt'))
+  # With the replay beside the checkpoint: it is this run's replay, and learning starts at once.
   run_in_process(tmp_path / 'second', total_steps=200, learning_starts=500, init_from=first)
+  replay = checkpoint.load(str(tmp_path / 'second' / 'replay.pt'))
+  assert replay['size'] == first_replay['size'] + 200
+  torch.testing.assert_close(replay['obs'][:300], first_replay['obs'], rtol=0, atol=0)
   a = checkpoint.load(first)['agent']['actor']
   b = checkpoint.load(str(tmp_path / 'second' / 'checkpoint.pt'))['agent']['actor']
-  for name, value in a.items():
-    torch.testing.assert_close(b[name], value, rtol=0, atol=0)
+  assert any(not torch.equal(a[name], b[name]) for name in a)
   config = json.loads((tmp_path / 'second' / 'config.json').read_text())
   assert config['init_from'] == first
+  # Without it, the policy fills a new replay and no update runs before --learning_starts.
+  os.remove(tmp_path / 'first' / 'replay.pt')
+  run_in_process(tmp_path / 'third', total_steps=200, learning_starts=500, init_from=first)
+  b = checkpoint.load(str(tmp_path / 'third' / 'checkpoint.pt'))['agent']['actor']
+  for name, value in a.items():
+    torch.testing.assert_close(b[name], value, rtol=0, atol=0)
   # The replay's first action is the actor's sample under the collector's noise stream.
-  replay = checkpoint.load(str(tmp_path / 'second' / 'replay.pt'))
+  replay = checkpoint.load(str(tmp_path / 'third' / 'replay.pt'))
+  assert replay['size'] == 200
   actor = Actor(14, 2, 100)
   actor.load_state_dict(a)
   with torch.no_grad():
