@@ -53,3 +53,14 @@ class Replay:
     for name in self.FIELDS:
       getattr(self, name)[:n] = state[name]
     self.size, self.cursor = n, state['cursor']
+
+  def load_recent(self, state):
+    """Fills this replay with the most recent transitions of `state` (any capacity) that fit."""
+    n, cursor = state['size'], state['cursor']
+    keep = min(n, self.capacity)
+    # A full ring's newest entry is just before its cursor; a filling one's is at size − 1.
+    newest = cursor if n == state['capacity'] else n
+    order = torch.arange(newest - keep, newest) % n  # oldest kept first
+    for name in self.FIELDS:
+      getattr(self, name)[:keep] = state[name][order]
+    self.size, self.cursor = keep, keep % self.capacity

@@ -319,12 +319,13 @@ def _init_agent(agent, path):
 
 
 def _init_replay(replay, path):
-  """Fills `replay` from the `replay.pt` beside an --init_from checkpoint, if there is one."""
+  """Fills `replay` with the most recent transitions of the `replay.pt` beside an --init_from
+  checkpoint, if there is one."""
   if not os.path.exists(path):
     logging.info('no %s: the policy fills the replay first', path)
     return
   try:
-    replay.load_state_dict(checkpoint.load(path))
+    replay.load_recent(checkpoint.load(path))
   except (checkpoint.CheckpointError, ValueError, KeyError) as e:
     logging.warning('%s not used (%s): the policy fills the replay first', path, e)
     return

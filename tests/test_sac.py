@@ -214,3 +214,20 @@ def test_replay_keeps_the_most_recent_transitions_and_rejects_bad_use():
     Replay(4, 1, 1).load_state_dict(replay.state_dict())
   with pytest.raises(ValueError):
     Replay(0, 1, 1)
+
+
+@pytest.mark.parametrize('added', [2, 5, 6])  # filling, full with the cursor inside, full at 0
+def test_replay_load_recent_keeps_the_newest_transitions_in_order(added):
+  source = Replay(3, 1, 1)
+  for i in range(added):
+    source.add(torch.tensor([i]), torch.tensor([0.0]), float(i), torch.tensor([i + 1]), 1.0)
+  newest = list(range(added))[-3:]
+  for capacity in (2, 5):
+    target = Replay(capacity, 1, 1)
+    target.load_recent(source.state_dict())
+    kept = newest[-capacity:]
+    assert len(target) == len(kept)
+    assert target.reward[:len(kept)].tolist() == [float(i) for i in kept]
+    target.add(torch.tensor([9]), torch.tensor([0.0]), 9.0, torch.tensor([10]), 1.0)
+    expected = (kept + [9])[-capacity:]
+    assert sorted(target.reward[:len(target)].tolist()) == sorted(float(i) for i in expected)
