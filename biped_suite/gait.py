@@ -1,6 +1,9 @@
 """Gait analysis of a rollout trace (§3.1, §3.3, §3.5): phases, steps, gait class, energetics.
 
 Definitions (the paper's, made precise in BUILD_NOTES.md):
+- contact of a foot: MuJoCo's contact, debounced: a spell on or off the ground shorter than
+  MIN_SPELL control steps between two spells of the other kind is chatter and takes their
+  value (a foot that bounces for 10 ms mid-stance stays down; a 10 ms touch in swing is no step).
 - phase of a sample: 'R' / 'L' single stance, 'DS' both feet down, 'F' flight.
 - touchdown: a foot's contact goes from False to True; a step starts at every touchdown.
 - gait cycle: from one right-foot touchdown to the next.
@@ -19,25 +22,40 @@ GRAVITY = 9.81            # g [m/s²]
 PERIODIC_CV = 0.35        # largest coefficient of variation of a periodic per-cycle ratio
 ABSENT_FRACTION = 0.01    # a phase below this fraction of all samples counts as absent
 MIN_CYCLES = 3            # fewer complete cycles than this: the gait cannot be classed
+MIN_SPELL = 2             # shorter contact / airborne spells of one foot are chatter [control steps]
 GAITS = ('walk', 'run', 'transient', 'none')
 
 
+def debounce(contact, min_spell=MIN_SPELL):
+  """A (N,) bool contact signal whose inner spells shorter than `min_spell` samples take the
+  value of their neighbours: first short gaps in contact are filled, then short touches are
+  dropped. Spells at either end of the signal are kept."""
+  contact = np.array(contact, bool)
+  for value in (False, True):
+    change = np.flatnonzero(contact[1:] != contact[:-1]) + 1
+    bounds = np.concatenate([[0], change, [len(contact)]])
+    for start, end in zip(bounds[1:-2], bounds[2:-1]):  # inner spells only
+      if contact[start] == value and end - start < min_spell:
+        contact[start:end] = not value
+  return contact
+
+
 def phases(contacts):
-  """(N,) array of 'R', 'L', 'DS', 'F' from (N, 2) bool contacts (right, left)."""
+  """(N,) array of 'R', 'L', 'DS', 'F' from (N, 2) bool contacts (right, left), debounced."""
   contacts = np.asarray(contacts, bool)
-  right, left = contacts[:, 0], contacts[:, 1]
+  right, left = debounce(contacts[:, 0]), debounce(contacts[:, 1])
   return np.where(right & left, 'DS', np.where(right, 'R', np.where(left, 'L', 'F')))
 
 
 def touchdowns(contact):
-  """Indices where a (N,) bool contact signal goes from False to True."""
-  contact = np.asarray(contact, bool)
+  """Indices where a (N,) bool contact signal, debounced, goes from False to True."""
+  contact = debounce(contact)
   return np.flatnonzero(~contact[:-1] & contact[1:]) + 1
 
 
 def lift_offs(contact):
-  """Indices where a (N,) bool contact signal goes from True to False."""
-  contact = np.asarray(contact, bool)
+  """Indices where a (N,) bool contact signal, debounced, goes from True to False."""
+  contact = debounce(contact)
   return np.flatnonzero(contact[:-1] & ~contact[1:]) + 1
 
 

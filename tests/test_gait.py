@@ -47,6 +47,22 @@ def test_ratios_and_classes_of_walking_running_and_transient_gaits():
   assert gait.classify(np.ones((500, 2), bool)) == 'none'
 
 
+def test_contact_chatter_is_not_a_step_or_a_flight():
+  clean = periodic_contacts(RUN, 5)
+  chatter = clean.copy()
+  chatter[5, 0] = False     # the right foot leaves the ground for one sample mid-stance
+  chatter[45, 0] = True     # and touches it for one sample in swing
+  chatter[0, 1] = True      # a spell at the very start is kept as it is
+  np.testing.assert_array_equal(gait.debounce(chatter[:, 0]), clean[:, 0])
+  np.testing.assert_array_equal(gait.debounce(chatter[:, 1]), chatter[:, 1])
+  np.testing.assert_array_equal(gait.steps(chatter[1:]), gait.steps(clean[1:]))
+  assert gait.classify(chatter) == gait.classify(clean) == 'run'
+  # Two samples are a spell: a real 20 ms flight of one foot stays.
+  twice = clean.copy()
+  twice[5:7, 0] = False
+  assert len(gait.touchdowns(twice[:, 0])) == len(gait.touchdowns(clean[:, 0])) + 1
+
+
 def test_speed_froude_cost_of_transport_and_variation_of_energy():
   time = np.arange(101) * DT
   x = 0.5 * time
