@@ -50,6 +50,7 @@ POLICY_TASK_OPTIONS = ('hip_spring', 'initial_speed', 'initial_leg_split', 'forw
                        'normalise')
 NOISE_GOAL = {'walk': 10.0, 'run': 20.0}  # metres after the noise starts (§3.1)
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
+FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 PHASE_COLOURS = {'R': '#f7c6d9', 'L': '#bfe3f5', 'DS': '#b9a6d9', 'F': '#ffffff'}
 ENERGY_NAMES = ('kinetic', 'potential', 'elastic', 'total')
 PAPER = {  # values the paper reports, for the report's comparison table
@@ -362,8 +363,10 @@ def transitions(policy_path, out, workers, skip):
     cycle_ax.set_xlabel('x [m]')
     cycle_ax.set_ylabel('z [m]')
     cycle_ax.legend(fontsize=7)
+    final = trace.time >= trace.time[-1] - FINAL_WINDOW
     rows.append(dict(row, steps_to_converge=-1 if converge is None else converge,
-                     final_gait=gait.classify(trace.contacts[trace.time >= trace.time[-1] - 5.0])))
+                     final_gait=gait.classify(trace.contacts[final]),
+                     final_speed=gait.mean_speed(trace.x[final], trace.time[final])))
   theta_ax.set_xlabel('time [s]')
   theta_ax.set_ylabel('θ [rad]')
   theta_ax.set_title('Fig. 12: hip pitch during transitions')
@@ -374,7 +377,8 @@ def transitions(policy_path, out, workers, skip):
   cycle_fig.savefig(os.path.join(out, 'limit_cycles.png'), dpi=120, bbox_inches='tight')
   plt.close('all')
   csvfile.write(os.path.join(out, 'transition_summary.csv'), rows)
-  print_table(rows, ['profile', 'distance', 'fell', 'steps_to_converge', 'final_gait'])
+  print_table(rows, ['profile', 'distance', 'fell', 'steps_to_converge', 'final_gait',
+                     'final_speed'])
   return rows
 
 

@@ -21,10 +21,12 @@ def thirty_metres(shipped, omega_v):
   return rollout.measure(row, trace, skip=2.0)
 
 
-def test_the_shipped_policy_covers_30_m_at_omega_v_0_without_falling(shipped):
+def test_the_shipped_policy_walks_30_m_at_omega_v_0(shipped):
   result = thirty_metres(shipped, 0.0)
   assert result['reached'] and not result['fell']
-  assert result['ds_ratio'] > 0.05          # double-stance phases in every cycle, on average
+  # Periodic double stance and no flight; about the paper's 0.51 m/s.
+  assert result['gait'] == 'walk' and result['f_ratio'] == 0.0
+  assert 0.3 <= result['mean_speed'] <= 0.8
 
 
 def test_the_shipped_policy_runs_30_m_at_omega_v_2_5(shipped):

@@ -44,7 +44,8 @@ def test_report_writes_every_experiment_with_the_promised_columns(tmp_path):
   with open(out / 'noise' / 'noise.csv') as f:
     assert len(list(csv.DictReader(f))) == 16  # 8 observation groups x 2 gaits
   assert columns(out / 'steps' / 'steps_summary.csv') == ['gait', 'largest_step_mm']
-  assert 'steps_to_converge' in columns(out / 'transition' / 'transition_summary.csv')
+  assert {'steps_to_converge', 'final_gait', 'final_speed'} <= set(
+      columns(out / 'transition' / 'transition_summary.csv'))
   for png in ('sweep/sweep.png', 'sweep/energetics.png', 'energy/energy.png', 'noise/noise.png',
               'steps/steps.png', 'transition/transition.png',
               'transition/limit_cycles.png', 'transition/theta.png'):
