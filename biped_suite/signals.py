@@ -31,6 +31,11 @@ class _Indices:
     self.walker_geoms = np.flatnonzero(np.isin(model.geom_bodyid, walker_bodies))
     slides = [_find(model, joint, f'thigh_slide_{leg}') for leg in LEGS]
     self.h_dof = model.jnt_dofadr[slides]
+    planar = [_find(model, joint, name) for name in ('root_x', 'root_pitch')]
+    hips = [_find(model, joint, f'hip_{leg}') for leg in LEGS]
+    joints = planar + hips + slides
+    self.kinematic_qpos = model.jnt_qposadr[joints]
+    self.kinematic_dof = model.jnt_dofadr[joints]
 
 
 _indices = model_cache.per_model(_Indices)
@@ -59,6 +64,15 @@ def thigh_com_relative_to_hip(physics):
 def actuator_forces(physics):
   """(right, left) actuator force F_a [N] along the leg, positive extending it."""
   return physics.data.ptr.qfrc_actuator[_indices(physics.model.ptr).h_dof].copy()
+
+
+def kinematics(physics):
+  """(x [m], ẋ [m/s], θ [rad], φ (right, left) [rad], h (right, left) [m], ḣ (right, left)
+  [m/s]) of the hip and legs."""
+  indices = _indices(physics.model.ptr)
+  data = physics.data.ptr
+  qpos, qvel = data.qpos[indices.kinematic_qpos], data.qvel[indices.kinematic_dof]
+  return qpos[0], qvel[0], qpos[1], qpos[2:4].copy(), qpos[4:6].copy(), qvel[4:6].copy()
 
 
 def h_dot(physics):

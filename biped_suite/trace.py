@@ -6,9 +6,6 @@ import numpy as np
 
 from biped_suite import energy, signals
 
-_JOINTS = ('root_x', 'root_pitch', 'hip_r', 'hip_l', 'thigh_slide_r', 'thigh_slide_l')
-
-
 @dataclasses.dataclass
 class Trace:
   """Per control step (N rows). Units: s, m, m/s, rad, N, J. Columns of pairs: (right, left).
@@ -45,18 +42,10 @@ class Recorder:
 
   def __init__(self):
     self._rows = []
-    self._addresses = None
 
   def record(self, physics, omega_v):
-    if self._addresses is None:
-      named = physics.named.model
-      self._addresses = (
-          [int(named.jnt_qposadr['passive_biped/' + j]) for j in _JOINTS],
-          [int(named.jnt_dofadr['passive_biped/' + j]) for j in _JOINTS])
-    qpos_adr, dof_adr = self._addresses
-    qpos, qvel = physics.data.qpos[qpos_adr], physics.data.qvel[dof_adr]
     self._rows.append((
-        physics.time(), omega_v, qpos[0], qvel[0], qpos[1], qpos[2:4], qpos[4:6], qvel[4:6],
+        physics.time(), omega_v, *signals.kinematics(physics),
         signals.foot_contacts(physics), signals.actuator_forces(physics),
         tuple(energy.energies(physics)), signals.thigh_com_relative_to_hip(physics)))
 
