@@ -6,6 +6,9 @@ r"""Trains SAC on the passive biped with the curriculum of Table 2.
 Writes to --workdir: `log.csv` (one row per episode), `eval.csv` (periodic evaluation at
 ω_v ∈ {0, 1, 2.5}), `checkpoint.pt` (+ `replay.pt`) every --checkpoint_every steps, and the
 current actor as `policy.safetensors` + `policy.json`. A progress line goes to stderr.
+
+The environment steps in a second process while the learner updates (`agents.collector`);
+`--init_from` starts a run from another run's networks and replay, for fine-tuning.
 """
 
 import csv
