@@ -4,7 +4,8 @@ Prints SAC updates/s of this agent at the paper's sizes (14-dim state, 2 actions
 layers of 100, batch 256), the same for stable-baselines3's SAC with identical sizes when the
 `bench` extra is installed, end-to-end training steps/s of `agents.train` on the `train` task
 (one environment step + one update per step) with the environment stepped inline and in a
-collector process beside the learner, and the ratios. `--threads` (of agents.train)
+collector process beside the learner, and the ratios; also the collector's cost per control
+step and a replay draw from a full 1M buffer. `--threads` (of agents.train)
 sets torch threads for every measurement.
 """
 
@@ -19,7 +20,10 @@ from absl import app, flags
 from absl.testing import flagsaver
 
 from agents import train
+from agents.collector import Collector
+from agents.replay import Replay
 from agents.sac import SAC
+from biped_suite import curriculum
 
 _UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
 _TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
@@ -40,6 +44,32 @@ def this_agent_rate(updates):
   for _ in range(updates):
     agent.update(*data)
   return updates / (time.perf_counter() - start)
+
+
+def collector_step_ms(steps):
+  """Milliseconds per control step of an inline `Collector` on `train` with actor actions
+  and f_sym (LP3), the work a collector process does beside the learner."""
+  collector = Collector({}, seed=0, hidden=HIDDEN, symmetry_reward=True)
+  collector.set_phase(curriculum.PAPER.phases[-1])
+  collector.reset()
+  parameters = torch.zeros(collector.actor_size)
+  start = time.perf_counter()
+  for _ in range(steps):
+    collector.request(False, parameters)
+    if collector.result()[-1]:  # the episode ended
+      collector.reset()
+  collector.close()
+  return (time.perf_counter() - start) / steps * 1e3
+
+
+def replay_sample_ms(draws, capacity=1_000_000):
+  """Milliseconds per batch drawn from a full replay of the paper's size."""
+  replay = Replay(capacity, OBS, ACT)
+  replay.size = capacity
+  start = time.perf_counter()
+  for _ in range(draws):
+    replay.sample(BATCH)
+  return (time.perf_counter() - start) / draws * 1e3
 
 
 def stable_baselines3_rate(updates):
@@ -95,6 +125,8 @@ def main(argv):
   torch.set_num_threads(flags.FLAGS.threads)
   ours = this_agent_rate(_UPDATES.value)
   theirs = stable_baselines3_rate(_UPDATES.value)
+  collector_ms = collector_step_ms(2000)
+  sample_ms = replay_sample_ms(2000)
   inline = end_to_end_rate(_TRAIN_STEPS.value, 'inline')
   process = end_to_end_rate(_TRAIN_STEPS.value, 'process')
   print(f'torch threads: {flags.FLAGS.threads}')
@@ -104,6 +136,8 @@ def main(argv):
   else:
     print(f'stable-baselines3 SAC:  {theirs:8.1f} updates/s ({1e3 / theirs:.2f} ms/update)')
     print(f'ratio this / sb3:       {ours / theirs:8.2f}')
+  print(f'collector step:         {collector_ms:8.3f} ms (actor actions and f_sym)')
+  print(f'replay draw of {BATCH}:     {sample_ms:8.3f} ms (from a full 1M replay)')
   for name, steps in (('inline', inline), ('process', process)):
     print(f'end-to-end, {name + ":":9s}   {steps:8.1f} steps/s '
           f'(10M steps in {1e7 / steps / 3600:.1f} h)')
