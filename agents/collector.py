@@ -20,7 +20,7 @@ import torch
 
 import biped_suite
 from agents import checkpoint
-from agents.sac import Actor, FlatParameters, mirror_deviation
+from agents.sac import Actor, FlatParameters, f_sym
 from biped_suite import observation, rewards, suite
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE
@@ -111,8 +111,8 @@ class Collector:
       reward = time_step.reward
       if self._symmetry_reward and self._omega_s:
         omega_v = float(obs[0, -1])
-        reward -= (rewards.support_scale(omega_v, self._normalise) * self._omega_s
-                   * float(mirror_deviation(self._actor, obs, *_MIRROR)[0]))
+        reward += (rewards.support_scale(omega_v, self._normalise) * self._omega_s
+                   * float(f_sym(self._actor, obs, *_MIRROR)[0]))
     next_obs = biped_suite.flatten(time_step.observation).astype(np.float32)
     packed = np.concatenate([obs[0].numpy(), action[0].numpy(), [reward], next_obs,
                              [time_step.discount, time_step.last()]]).astype(np.float32)

@@ -3,9 +3,7 @@
 import dataclasses
 
 import biped_suite
-from biped_suite import tasks
-
-ROOT_X = 'passive_biped/root_x'
+from biped_suite import signals, tasks
 
 
 def constant_command(omega_v, **kwargs):
@@ -29,7 +27,7 @@ class Episode:
 
 def hip_x(env):
   """Horizontal hip position [m]."""
-  return float(env.physics.named.data.qpos[ROOT_X].ravel()[0])
+  return float(signals.kinematics(env.physics)[0])
 
 
 def run_episode(env, policy, until=None, recorder=None):

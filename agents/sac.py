@@ -125,11 +125,11 @@ class TwinQ(nn.Module):
     return upstream.sum(0)  # dL/d[obs, action], (B, in)
 
 
-def mirror_deviation(actor, obs, mirror_obs_index, mirror_action_index):
-  """|π(s) − Ψ_a(π(Ψ_o(s)))|² per row of `obs`, with deterministic actions (Eq. 7 without −)."""
+def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
+  """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|² per row of `obs`, with deterministic actions."""
   both = actor(torch.cat([obs, obs[:, mirror_obs_index]]))
   action, mirrored = both.chunk(2)
-  return ((action - mirrored[:, mirror_action_index])**2).sum(-1)
+  return -((action - mirrored[:, mirror_action_index])**2).sum(-1)
 
 
 class FlatParameters:
@@ -224,7 +224,7 @@ class SAC:
   @torch.no_grad()
   def f_sym(self, obs):
     """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|², per row of `obs`."""
-    return -mirror_deviation(self.actor, obs, *self.mirror)
+    return f_sym(self.actor, obs, *self.mirror)
 
   @torch.no_grad()
   def gradients(self, obs, action, reward, next_obs, discount):
