@@ -63,9 +63,9 @@ class Actor(nn.Module):
     return action, squashed_log_prob(pre_tanh, mean, log_std)
 
 
-def relu_backward(grad, output):
-  """grad where the ReLU's `output` is positive, else 0 (autograd's own fused kernel)."""
-  return torch.ops.aten.threshold_backward(grad, output, 0.0)
+def relu_backward_(grad, output):
+  """Zeroes `grad` in place where the ReLU's `output` is not positive (autograd's own kernel)."""
+  return torch.ops.aten.threshold_backward.grad_input(grad, output, 0.0, grad_input=grad)
 
 
 def log_one_minus_tanh_squared(u):
@@ -91,38 +91,47 @@ class TwinQ(nn.Module):
       layers = [nn.Linear(fan_in, fan_out) for _ in range(n)]  # PyTorch's default init
       self.weights.append(nn.Parameter(torch.stack([l.weight.T.detach() for l in layers])))
       self.biases.append(nn.Parameter(torch.stack([l.bias[None].detach() for l in layers])))
+    # (weight, bias) per layer as a plain list: iterating a ParameterList costs ~10 µs a pass.
+    self.layers = list(zip(self.weights, self.biases))
 
   def forward(self, obs, action):
     """(2, batch) Q values."""
-    return self.activations(obs, action)[-1].squeeze(-1)
+    return self.activations(torch.cat([obs, action], dim=-1))[-1].squeeze(-1)
 
-  def activations(self, obs, action):
-    """[input (2, B, in), hidden 1, hidden 2, Q (2, B, 1)], kept for the backward pass."""
-    x = torch.cat([obs, action], dim=-1).expand(len(self.weights[0]), -1, -1)
+  def activations(self, inputs):
+    """[inputs (2, B, in), hidden 1, hidden 2, Q (2, B, 1)] for (B, in) `inputs` = [obs, action],
+    kept for the backward pass."""
+    x = inputs.expand(len(self.layers[0][0]), -1, -1)
     out = [x]
-    last = len(self.weights) - 1
-    for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+    last = len(self.layers) - 1
+    for i, (w, b) in enumerate(self.layers):
       x = torch.baddbmm(b, x, w)
       out.append(x.relu_() if i < last else x)
     return out
 
-  def backward(self, activations, grad_q, grads, weight_rows):
-    """Backpropagates dL/dQ (2, B) to the input (B, in).
+  def backward(self, activations, grad_q, grads, weight_rows, input_columns):
+    """Backpropagates dL/dQ (2, B) of two losses on different rows.
 
-    Fills `grads` (in `parameters()` order: the weights, then the biases) with the gradient
-    of the loss on the first `weight_rows` rows only.
+    Rows [0, weight_rows) carry the critic loss: its gradient fills `grads` (in `parameters()`
+    order: the weights, then the biases). The other rows carry the actor loss, which only
+    needs dL/d input; returns it for the columns `input_columns` (a slice), summed over both
+    critics: (B − weight_rows, columns).
     """
     upstream = grad_q.unsqueeze(-1)
-    n = len(self.weights)
+    n = len(self.layers)
     for i in reversed(range(n)):
-      below = activations[i]
+      w, below = self.layers[i][0], activations[i]
       rows = upstream[:, :weight_rows]
       torch.bmm(below[:, :weight_rows].transpose(1, 2), rows, out=grads[i])
       torch.sum(rows, 1, keepdim=True, out=grads[n + i])
-      upstream = torch.bmm(upstream, self.weights[i].transpose(1, 2))
-      if i > 0:
-        upstream = relu_backward(upstream, below)
-    return upstream.sum(0)  # dL/d[obs, action], (B, in)
+      if i == 0:
+        break
+      # The Q layer has one output: its product is an outer product, cheaper broadcast.
+      upstream = (upstream * w.transpose(1, 2) if w.shape[-1] == 1
+                  else torch.bmm(upstream, w.transpose(1, 2)))
+      relu_backward_(upstream, below)
+    actor_rows = upstream[:, weight_rows:]
+    return torch.bmm(actor_rows, self.layers[0][0][:, input_columns].transpose(1, 2)).sum(0)
 
 
 def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
@@ -152,22 +161,38 @@ class FlatParameters:
 
 
 class Adam:
-  """Adam (Kingma & Ba, 2015) on one flat tensor, as torch.optim.Adam computes it."""
+  """Adam (Kingma & Ba, 2015) on one flat tensor, with torch's fused CPU kernel (the arithmetic
+  of torch.optim.Adam(fused=True)); consecutive sections may have their own learning rates."""
 
   def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8):
-    """Args: `params`, a flat tensor updated in place; `lr`, a float or a tensor like it."""
-    self.params, self.lr, self.betas, self.eps = params, lr, betas, eps
+    """Args: `params`, a flat tensor updated in place; `lr`, a float, or a list of
+    (size, learning rate) for consecutive sections that cover `params`."""
+    sections = [(params.numel(), lr)] if isinstance(lr, (int, float)) else lr
+    if sum(size for size, _ in sections) != params.numel():
+      raise ValueError(f'learning-rate sections {sections} do not cover {params.numel()} values')
+    self.params, self.betas, self.eps = params, betas, eps
     self.exp_avg = torch.zeros_like(params)
     self.exp_avg_sq = torch.zeros_like(params)
-    self.steps = 0
+    self._step = torch.zeros(())  # the kernel reads the step count from a tensor
+    self._groups = {}  # learning rate -> slices of the flat tensors: one kernel call each
+    start = 0
+    for size, rate in sections:
+      self._groups.setdefault(float(rate), []).append(slice(start, start + size))
+      start += size
+
+  @property
+  def steps(self):
+    return int(self._step)
 
   def step(self, grad):
     beta1, beta2 = self.betas
-    self.steps += 1
-    self.exp_avg.lerp_(grad, 1 - beta1)
-    self.exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
-    denom = (self.exp_avg_sq.sqrt() / math.sqrt(1 - beta2**self.steps)).add_(self.eps)
-    self.params.sub_(self.lr / (1 - beta1**self.steps) * self.exp_avg / denom)
+    self._step += 1
+    for lr, slices in self._groups.items():
+      torch._fused_adam_(  # pylint: disable=protected-access
+          [self.params[s] for s in slices], [grad[s] for s in slices],
+          [self.exp_avg[s] for s in slices], [self.exp_avg_sq[s] for s in slices], [],
+          [self._step] * len(slices), lr=lr, beta1=beta1, beta2=beta2, weight_decay=0.0,
+          eps=self.eps, amsgrad=False, maximize=False)
 
   def state_dict(self):
     return {'exp_avg': self.exp_avg.clone(), 'exp_avg_sq': self.exp_avg_sq.clone(),
@@ -176,7 +201,7 @@ class Adam:
   def load_state_dict(self, state):
     self.exp_avg.copy_(state['exp_avg'])
     self.exp_avg_sq.copy_(state['exp_avg_sq'])
-    self.steps = int(state['steps'])
+    self._step.fill_(int(state['steps']))
 
 
 class SAC:
@@ -188,15 +213,16 @@ class SAC:
     self.actor = Actor(obs_size, action_size, config.hidden)
     self.critic = TwinQ(obs_size, action_size, config.hidden)
     self.critic_target = TwinQ(obs_size, action_size, config.hidden)
+    self._actor_layers = (self.actor.trunk[0], self.actor.trunk[2], self.actor.head)
     self._actor_size = sum(p.numel() for p in self.actor.parameters())
     self.params = FlatParameters(self.actor, self.critic)
     self.target_params = FlatParameters(self.critic_target)
     self.target_params.data.copy_(self.params.data[self._actor_size:])
     for module in (self.actor, self.critic, self.critic_target):
       module.requires_grad_(False)
-    lr = torch.full_like(self.params.data, config.critic_lr)
-    lr[:self._actor_size] = config.actor_lr
-    self.optimizer = Adam(self.params.data, lr)
+    self.optimizer = Adam(self.params.data, [
+        (self._actor_size, config.actor_lr),
+        (self.params.data.numel() - self._actor_size, config.critic_lr)])
     self.log_alpha = torch.tensor([math.log(config.alpha)])
     self.alpha_optimizer = Adam(self.log_alpha, config.alpha_lr) if config.autotune else None
     self.target_entropy = -float(action_size)
@@ -239,45 +265,43 @@ class SAC:
     symmetric = bool(self.symmetry_loss_weight)
     rows = [obs, obs[:, self.mirror[0]]] if symmetric else [obs]
     n_grad = len(rows) * batch  # rows whose actor outputs get gradients
-    layers = [self.actor.trunk[0], self.actor.trunk[2], self.actor.head]
     x = [torch.cat(rows + [next_obs])]
-    for i, layer in enumerate(layers):
+    for i, layer in enumerate(self._actor_layers):
       y = torch.addmm(layer.bias, x[-1], layer.weight.t())
       x.append(y.relu_() if i < 2 else y)
     mean, raw_log_std = x[-1].chunk(2, dim=-1)
     log_std = raw_log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
     std = log_std.exp()
     noise = torch.randn_like(mean)
-    pre_tanh = mean + std * noise
+    pre_tanh = torch.addcmul(mean, std, noise)
     new_action = torch.tanh(pre_tanh)
     log_prob = (-0.5 * noise**2 - log_std - HALF_LOG_TWO_PI
                 - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
-    alpha = self.alpha
+    alpha = float(self.alpha)
 
     next_q = self.critic_target(next_obs, new_action[n_grad:]).min(0).values
     target = reward + self.config.gamma * discount * (next_q - alpha * log_prob[n_grad:])
     grads = self.params.grads
-    n_actor = 2 * len(layers)
+    n_actor = 2 * len(self._actor_layers)
     # Both critic passes on s at once: rows [0, B) at the replayed a, rows [B, 2B) at ã.
     a_pi, log_prob_pi = new_action[:batch], log_prob[:batch]
-    acts = self.critic.activations(torch.cat([obs, obs]), torch.cat([action, a_pi]))
+    acts = self.critic.activations(torch.cat([torch.cat([obs, obs]), torch.cat([action, a_pi])],
+                                             dim=-1))
     q, q_pi = acts[-1].squeeze(-1).split(batch, dim=1)
-    critic_loss = ((q - target)**2).mean(1).sum()
+    error = q - target
+    critic_loss = (error**2).sum() / batch
     first = q_pi[0] <= q_pi[1]  # which critic min() picks
     actor_loss = (alpha * log_prob_pi - torch.where(first, q_pi[0], q_pi[1])).mean()
-    grad_q = torch.cat([2.0 * (q - target), -torch.stack([first, ~first]).float()], 1) / batch
+    grad_q = torch.cat([error * (2.0 / batch), torch.stack([first, ~first]) * (-1.0 / batch)], 1)
     # Critic weights learn from the critic loss only (rows [0, B)); the actor sees dQ/dã.
-    grad_action = self.critic.backward(acts, grad_q, grads[n_actor:], batch)[batch:,
-                                                                               obs.shape[1]:]
+    grad_action = self.critic.backward(acts, grad_q, grads[n_actor:], batch,
+                                       slice(obs.shape[1], None))
 
     # d/du of the actor loss through a = tanh(u) and through log π, whose u-dependence is
     # −log(1 − tanh²u) (derivative 2a); log π also has −log σ directly.
     grad_log_prob = alpha / batch
-    grad_pre_tanh = torch.zeros_like(mean[:n_grad])
-    grad_pre_tanh[:batch] = (grad_action * (1 - a_pi**2) + grad_log_prob * 2 * a_pi)
-    grad_log_std = grad_pre_tanh * std[:n_grad] * noise[:n_grad]
-    grad_log_std[:batch] -= grad_log_prob
-    grad_mean = grad_pre_tanh
+    grad_mean = grad_action * (1 - a_pi**2) + (2 * grad_log_prob) * a_pi  # = d/du
+    grad_log_std = grad_mean * std[:batch] * noise[:batch] - grad_log_prob
     if symmetric:  # ω_s·mean|tanh(μ(s)) − Ψ_a tanh(μ(Ψ_o s))|², deterministic actions
       det = torch.tanh(mean[:n_grad])
       here, there = det[:batch], det[batch:]
@@ -285,15 +309,17 @@ class SAC:
       actor_loss = actor_loss + self.symmetry_loss_weight * (deviation**2).sum(-1).mean()
       g = 2 * self.symmetry_loss_weight / batch * deviation
       grad_det = torch.cat([g, -g[:, torch.argsort(self.mirror[1])]])
-      grad_mean = grad_mean + grad_det * (1 - det**2)
-    in_range = (raw_log_std[:n_grad] >= LOG_STD_MIN) & (raw_log_std[:n_grad] <= LOG_STD_MAX)
+      # Ψ_o(s) rows get no gradient from the SAC loss, only from the mirror term.
+      grad_mean = torch.cat([grad_mean, torch.zeros_like(grad_mean)]) + grad_det * (1 - det**2)
+      grad_log_std = torch.cat([grad_log_std, torch.zeros_like(grad_log_std)])
+    in_range = log_std[:n_grad] == raw_log_std[:n_grad]  # the clamp passes gradient inside
     upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)
-    for i in reversed(range(len(layers))):
+    for i in reversed(range(len(self._actor_layers))):
       below = x[i][:n_grad]
       torch.mm(upstream.t(), below, out=grads[2 * i])
       torch.sum(upstream, 0, out=grads[2 * i + 1])
       if i > 0:
-        upstream = relu_backward(torch.mm(upstream, layers[i].weight), below)
+        upstream = relu_backward_(torch.mm(upstream, self._actor_layers[i].weight), below)
     return critic_loss, actor_loss, q, log_prob_pi
 
   @torch.no_grad()

@@ -76,18 +76,27 @@ def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
   torch.testing.assert_close(agent.params.grad, expected[4], rtol=1e-4, atol=1e-6)
 
 
-def test_adam_matches_torch_adam():
+def test_adam_matches_torch_adam_per_section():
   torch.manual_seed(0)
   params = torch.randn(50)
-  reference = params.clone().requires_grad_(True)
-  ours = Adam(params, torch.full((50,), 1e-2))
-  theirs = torch.optim.Adam([reference], lr=1e-2)
+  references = [p.clone().requires_grad_(True) for p in params.split([20, 10, 20])]
+  ours = Adam(params, [(20, 1e-2), (10, 3e-3), (20, 1e-2)])
+  theirs = torch.optim.Adam([{'params': references[0], 'lr': 1e-2},
+                             {'params': references[1], 'lr': 3e-3},
+                             {'params': references[2], 'lr': 1e-2}])
   for _ in range(5):
     grad = torch.randn(50)
     ours.step(grad)
-    reference.grad = grad.clone()
+    for reference, part in zip(references, grad.split([20, 10, 20])):
+      reference.grad = part.clone()
     theirs.step()
-  torch.testing.assert_close(params, reference.detach())
+  torch.testing.assert_close(params, torch.cat(references).detach())
+  assert ours.steps == 5
+
+
+def test_adam_refuses_sections_that_do_not_cover_the_parameters():
+  with pytest.raises(ValueError, match='do not cover'):
+    Adam(torch.zeros(50), [(20, 1e-2), (10, 3e-3)])
 
 
 def test_discount_zero_drops_the_bootstrap():
