@@ -6,7 +6,8 @@ layers of 100, batch 256), the same for stable-baselines3's SAC with identical s
 (one environment step + one update per step) with the environment stepped inline and in a
 collector process beside the learner, and the ratios; also the collector's cost per control
 step and a replay draw from a full 1M buffer. `--threads` (of agents.train)
-sets torch threads for every measurement.
+sets torch threads for every measurement; glibc's malloc keeps freed memory
+(`agents.malloc`) for all of them, as in training.
 """
 
 import csv
@@ -19,7 +20,7 @@ import torch
 from absl import app, flags
 from absl.testing import flagsaver
 
-from agents import train
+from agents import malloc, train
 from agents.collector import Collector
 from agents.replay import Replay
 from agents.sac import SAC
@@ -123,6 +124,7 @@ def end_to_end_rate(steps, collector):
 def main(argv):
   del argv
   torch.set_num_threads(flags.FLAGS.threads)
+  malloc.keep_freed_memory()  # as agents.train does; for both learners alike
   ours = this_agent_rate(_UPDATES.value)
   theirs = stable_baselines3_rate(_UPDATES.value)
   collector_ms = collector_step_ms(2000)

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 import biped_suite
-from agents import checkpoint
+from agents import checkpoint, malloc
 from agents.sac import Actor, FlatParameters, f_sym
 from biped_suite import observation, rewards, suite
 
@@ -224,6 +224,7 @@ class CollectorProcess:
 def _serve(pipe, shared, task_kwargs, seed, hidden, symmetry_reward):
   """The collector process: answers the parent's messages until 'close' or an error."""
   torch.set_num_threads(1)
+  malloc.keep_freed_memory()
   try:
     parameters = torch.frombuffer(shared, dtype=torch.float32)
     collector = Collector(task_kwargs, seed, hidden, symmetry_reward)

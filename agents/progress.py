@@ -6,7 +6,8 @@ import time
 
 
 class ProgressLine:
-  """Call `show(text)` often; it writes at most every `every` seconds (and always if `force`)."""
+  """Call `show(text)` often; it writes at most every `every` seconds (and always if `force`).
+  `text` may be a function of no arguments, called only when the line is written."""
 
   def __init__(self, every=5.0, stream=None):
     self.every = every
@@ -19,6 +20,8 @@ class ProgressLine:
     if not force and self._last is not None and now - self._last < self.every:
       return
     self._last = now
+    if callable(text):
+      text = text()
     self.stream.write(f'\r{text}\033[K' if self._tty else f'{text}\n')
     self.stream.flush()
 

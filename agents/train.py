@@ -21,7 +21,7 @@ import torch
 from absl import app, flags, logging
 
 import biped_suite
-from agents import checkpoint, csvfile, evaluation, policy
+from agents import checkpoint, csvfile, evaluation, malloc, policy
 from agents.collector import Collector, CollectorProcess, unpack
 from agents.progress import ProgressLine
 from agents.replay import Replay
@@ -153,6 +153,7 @@ def train(flag_values):
   workdir = flag_values.workdir
   os.makedirs(workdir, exist_ok=True)
   torch.set_num_threads(flag_values.threads)
+  malloc.keep_freed_memory()
   torch.manual_seed(flag_values.seed)
   schedule = build_curriculum(flag_values)
   total = flag_values.total_steps
@@ -228,6 +229,14 @@ def train(flag_values):
   first_step = step
   last_checkpoint = step
   progress = ProgressLine(flag_values.progress_every)
+
+  def progress_text():
+    elapsed = time.time() - start
+    speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
+    eta = format_duration((total - step) / speed) if speed > 0 else '?'
+    return (f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} episode {episode} '
+            f'return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}')
+
   try:
     if resuming:
       collector.load_state(state)
@@ -295,12 +304,7 @@ def train(flag_values):
           collector.reset()
           collector.request(step < uniform_until, agent.actor_parameters)
 
-      elapsed = time.time() - start
-      speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
-      eta = format_duration((total - step) / speed) if speed > 0 else '?'
-      progress.show(f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} episode '
-                    f'{episode} return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}',
-                    force=step >= total)
+      progress.show(progress_text, force=step >= total)
     if step - last_checkpoint > 0:
       save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
   finally:

@@ -1,0 +1,30 @@
+"""glibc's malloc, told to keep the memory that tensors free.
+
+By default glibc serves large blocks (from 128 KiB, a threshold it moves as it goes) with
+their own `mmap` and hands them back to the OS when freed, and trims the free top of its
+heap. The next tensor of that size then page-faults its memory in again, page by page. A SAC
+update allocates and frees a few MB of activations, and in `agents.train` this came to about
+400 page faults and 0.6 ms a step (measured with `ru_minflt` and `python -m agents.benchmark`;
+see BUILD_NOTES). `keep_freed_memory()` fixes both thresholds, so freed memory stays in the
+heap and is reused.
+"""
+
+import ctypes
+import ctypes.util
+
+M_TRIM_THRESHOLD = -1  # mallopt parameters, from glibc's <malloc.h>
+M_MMAP_THRESHOLD = -3
+MMAP_THRESHOLD = 16 * 2**20  # bytes; blocks below this come from the heap (glibc's cap: 32 MiB)
+TRIM_THRESHOLD = 256 * 2**20  # bytes of free heap top kept before any is returned to the OS
+
+
+def keep_freed_memory():
+  """Sets glibc's mmap and trim thresholds for this process; returns False (and changes
+  nothing) where the C library has no `mallopt`, e.g. on macOS."""
+  name = ctypes.util.find_library('c')
+  try:
+    mallopt = ctypes.CDLL(name).mallopt
+  except (OSError, AttributeError, TypeError):
+    return False
+  return (mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
+          and mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD) == 1)
