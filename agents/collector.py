@@ -146,8 +146,7 @@ class CollectorProcess:
 
   def __init__(self, task_kwargs, seed, hidden, symmetry_reward):
     context = multiprocessing.get_context('spawn')
-    size = sum(p.numel() for p in actor_copy(hidden).parameters())
-    self._shared = context.RawArray('f', size)
+    self._shared = context.RawArray('f', Actor.parameter_count(OBS, ACT, hidden))
     self._parameters = torch.frombuffer(self._shared, dtype=torch.float32)
     self._pipe, child = context.Pipe()
     self._process = context.Process(

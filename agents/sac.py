@@ -46,6 +46,11 @@ class Actor(nn.Module):
                                nn.Linear(hidden, hidden), nn.ReLU())
     self.head = nn.Linear(hidden, 2 * action_size)
 
+  @staticmethod
+  def parameter_count(obs_size, action_size, hidden):
+    """The number of parameters of an actor of these sizes, without building one."""
+    return (obs_size + 1) * hidden + (hidden + 1) * hidden + (hidden + 1) * 2 * action_size
+
   def distribution(self, obs):
     mean, log_std = self.head(self.trunk(obs)).chunk(2, dim=-1)
     return mean, torch.clamp(log_std, LOG_STD_MIN, LOG_STD_MAX)

@@ -9,7 +9,7 @@ import torch
 
 import biped_suite
 from agents.replay import Replay
-from agents.sac import SAC, Adam, Config, squashed_log_prob
+from agents.sac import SAC, Actor, Adam, Config, squashed_log_prob
 from balance import Balance
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE
@@ -97,6 +97,12 @@ def test_adam_matches_torch_adam_per_section():
 def test_adam_refuses_sections_that_do_not_cover_the_parameters():
   with pytest.raises(ValueError, match='do not cover'):
     Adam(torch.zeros(50), [(20, 1e-2), (10, 3e-3)])
+
+
+@pytest.mark.parametrize('hidden', [1, 100])
+def test_actor_parameter_count_matches_a_built_actor(hidden):
+  actor = Actor(OBS, ACT, hidden)
+  assert Actor.parameter_count(OBS, ACT, hidden) == sum(p.numel() for p in actor.parameters())
 
 
 def test_discount_zero_drops_the_bootstrap():
