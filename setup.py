@@ -18,7 +18,7 @@ setuptools.setup(
         'dm-env>=1.6',
         'numpy>=1.24',
         'absl-py>=1.0',
-        'torch>=2.2,<3',
+        'torch>=2.4,<3',  # 2.4: the fused Adam kernel on CPU
         'safetensors>=0.4',
         'matplotlib>=3.7',
     ],

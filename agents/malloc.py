@@ -10,7 +10,6 @@ heap and is reused.
 """
 
 import ctypes
-import ctypes.util
 
 M_TRIM_THRESHOLD = -1  # mallopt parameters, from glibc's <malloc.h>
 M_MMAP_THRESHOLD = -3
@@ -19,12 +18,15 @@ TRIM_THRESHOLD = 256 * 2**20  # bytes of free heap top kept before any is return
 
 
 def keep_freed_memory():
-  """Sets glibc's mmap and trim thresholds for this process; returns False (and changes
-  nothing) where the C library has no `mallopt`, e.g. on macOS."""
-  name = ctypes.util.find_library('c')
+  """Sets glibc's mmap and trim thresholds for this process.
+
+  Returns True when both were set, False where the C library has no `mallopt` (e.g. macOS)
+  or refused a setting.
+  """
   try:
-    mallopt = ctypes.CDLL(name).mallopt
-  except (OSError, AttributeError, TypeError):
+    mallopt = ctypes.CDLL(None).mallopt  # the C library this process already runs on
+  except (OSError, AttributeError):
     return False
-  return (mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
-          and mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD) == 1)
+  mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+  results = [mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD), mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD)]
+  return all(result == 1 for result in results)

@@ -14,15 +14,17 @@ class Replay:
     self.capacity = int(capacity)
     # One row per transition, so that a batch is one gather (about a quarter of the time of
     # a gather per field); each field is a view of its columns, reward and discount of one.
-    widths = (obs_size, action_size, None, obs_size, None)  # None: a scalar
-    self.data = torch.zeros(capacity, sum(w or 1 for w in widths))
+    self.data = torch.zeros(capacity, 2 * obs_size + action_size + 2)
     self._columns = []
     start = 0
-    for name, width in zip(self.FIELDS, widths):
-      columns = start if width is None else slice(start, start + width)
+    for name, width in zip(self.FIELDS, (obs_size, action_size, None, obs_size, None)):
+      if width is None:  # a scalar field: one column, indexed to 1-D
+        columns, width = start, 1
+      else:
+        columns = slice(start, start + width)
       self._columns.append(columns)
       setattr(self, name, self.data[:, columns])
-      start += width or 1
+      start += width
     self.size = 0
     self.cursor = 0
 

@@ -7,13 +7,14 @@ The symmetry term of Eq. 7 is here too: as a reward (`f_sym`) or as an actor los
 
 Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser bookkeeping) costs
 twice the arithmetic. So `update` writes the backward pass out by hand (it is a few matrix
-products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam and
-the Polyak average as a handful of vector operations on it. `tests/test_sac.py` checks each
+products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam (torch's
+fused kernel) and the Polyak average on it in a few calls. `tests/test_sac.py` checks each
 gradient against autograd on the same batch and noise.
 """
 
 import dataclasses
 import math
+import numbers
 
 import torch
 from torch import nn
@@ -42,14 +43,20 @@ class Actor(nn.Module):
 
   def __init__(self, obs_size, action_size, hidden):
     super().__init__()
-    self.trunk = nn.Sequential(nn.Linear(obs_size, hidden), nn.ReLU(),
-                               nn.Linear(hidden, hidden), nn.ReLU())
-    self.head = nn.Linear(hidden, 2 * action_size)
+    first, second, head = self.layer_sizes(obs_size, action_size, hidden)
+    self.trunk = nn.Sequential(nn.Linear(*first), nn.ReLU(), nn.Linear(*second), nn.ReLU())
+    self.head = nn.Linear(*head)
 
   @staticmethod
-  def parameter_count(obs_size, action_size, hidden):
+  def layer_sizes(obs_size, action_size, hidden):
+    """(inputs, outputs) of the two hidden layers and of the head (mean and log σ)."""
+    return (obs_size, hidden), (hidden, hidden), (hidden, 2 * action_size)
+
+  @classmethod
+  def parameter_count(cls, obs_size, action_size, hidden):
     """The number of parameters of an actor of these sizes, without building one."""
-    return (obs_size + 1) * hidden + (hidden + 1) * hidden + (hidden + 1) * 2 * action_size
+    return sum((inputs + 1) * outputs
+               for inputs, outputs in cls.layer_sizes(obs_size, action_size, hidden))
 
   def distribution(self, obs):
     mean, log_std = self.head(self.trunk(obs)).chunk(2, dim=-1)
@@ -172,7 +179,7 @@ class Adam:
   def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8):
     """Args: `params`, a flat tensor updated in place; `lr`, a float, or a list of
     (size, learning rate) for consecutive sections that cover `params`."""
-    sections = [(params.numel(), lr)] if isinstance(lr, (int, float)) else lr
+    sections = [(params.numel(), lr)] if isinstance(lr, numbers.Real) else lr
     if sum(size for size, _ in sections) != params.numel():
       raise ValueError(f'learning-rate sections {sections} do not cover {params.numel()} values')
     self.params, self.betas, self.eps = params, betas, eps
@@ -187,6 +194,7 @@ class Adam:
 
   @property
   def steps(self):
+    """Steps taken (exact to 2^24, as in torch.optim.Adam's float32 step count)."""
     return int(self._step)
 
   def step(self, grad):
@@ -290,8 +298,8 @@ class SAC:
     n_actor = 2 * len(self._actor_layers)
     # Both critic passes on s at once: rows [0, B) at the replayed a, rows [B, 2B) at ã.
     a_pi, log_prob_pi = new_action[:batch], log_prob[:batch]
-    acts = self.critic.activations(torch.cat([torch.cat([obs, obs]), torch.cat([action, a_pi])],
-                                             dim=-1))
+    acts = self.critic.activations(torch.cat([torch.cat([obs, action], dim=-1),
+                                              torch.cat([obs, a_pi], dim=-1)]))
     q, q_pi = acts[-1].squeeze(-1).split(batch, dim=1)
     error = q - target
     critic_loss = (error**2).sum() / batch

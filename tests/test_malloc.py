@@ -7,15 +7,12 @@ import sys
 
 import pytest
 
-from agents import malloc
-
-# Allocates and frees tensors of 200 KB to 2 MB, as an update does, and prints the page
-# faults of the repeats.
+# Allocates and frees tensors of 200 KB to 2 MB, as an update does, and prints whether the
+# setting applied and the page faults of the repeats.
 CHURN = '''
 import resource, sys, torch
 from agents import malloc
-if sys.argv[1] == 'keep':
-  assert malloc.keep_freed_memory()
+applied = malloc.keep_freed_memory() if sys.argv[1] == 'keep' else None
 def churn():
   for n in (50_000, 120_000, 300_000, 80_000, 500_000):
     [torch.ones(n) for _ in range(4)]
@@ -23,25 +20,30 @@ churn()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(50):
   churn()
-print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+print(applied, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 '''
-
-
-def page_faults(mode):
-  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-  out = subprocess.run([sys.executable, '-c', CHURN, mode], capture_output=True, text=True,
-                       check=True, cwd=root, env={**os.environ, 'PYTHONPATH': root})
-  return int(out.stdout.split()[-1])
-
-
 GLIBC = platform.libc_ver()[0] == 'glibc'
+
+
+def churn(mode):
+  """(whether keep_freed_memory applied, page faults) of CHURN in a fresh process whose
+  malloc has glibc's defaults: no MALLOC_* or GLIBC_TUNABLES settings, nothing preloaded."""
+  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  env = {k: v for k, v in os.environ.items()
+         if not k.startswith('MALLOC_') and k not in ('GLIBC_TUNABLES', 'LD_PRELOAD')}
+  out = subprocess.run([sys.executable, '-c', CHURN, mode], capture_output=True, text=True,
+                       check=True, cwd=root, env={**env, 'PYTHONPATH': root})
+  applied, faults = out.stdout.split()[-2:]
+  return applied, int(faults)
 
 
 @pytest.mark.skipif(not GLIBC, reason='glibc only')
 def test_keeping_freed_memory_removes_the_page_faults_of_reallocation():
-  default, kept = page_faults('default'), page_faults('keep')
+  (_, default), (applied, kept) = churn('default'), churn('keep')
+  assert applied == 'True'
   assert kept < 0.1 * default, (kept, default)
 
 
-def test_keep_freed_memory_reports_whether_it_applied():
-  assert malloc.keep_freed_memory() is GLIBC
+@pytest.mark.skipif(GLIBC, reason='for C libraries without mallopt')
+def test_keep_freed_memory_reports_that_it_did_not_apply():
+  assert churn('keep')[0] == 'False'

@@ -56,7 +56,7 @@ def reference_losses(agent, obs, action, reward, next_obs, discount, seed):
 
 
 @pytest.mark.parametrize('symmetry_loss_weight, clamped', [(0.0, False), (0.15, False),
-                                                          (0.0, True)])
+                                                          (0.0, True), (0.15, True)])
 def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
   torch.manual_seed(0)
   agent = SAC(OBS, ACT, Config(alpha=0.3, gamma=0.9,
@@ -229,6 +229,19 @@ def test_replay_keeps_the_most_recent_transitions_and_rejects_bad_use():
     Replay(4, 1, 1).load_state_dict(replay.state_dict())
   with pytest.raises(ValueError):
     Replay(0, 1, 1)
+
+
+def test_replay_sample_keeps_each_transitions_fields_together():
+  replay = Replay(50, 3, 2)
+  for i in range(50):
+    replay.add(torch.full((3,), i), torch.full((2,), -i), float(i), torch.full((3,), i + 0.5),
+               float(i % 2))
+  obs, action, reward, next_obs, discount = replay.sample(64, torch.Generator().manual_seed(0))
+  assert obs.shape == (64, 3) and action.shape == (64, 2) and reward.shape == (64,)
+  assert next_obs.shape == (64, 3) and discount.shape == (64,)
+  row = reward[:, None]
+  assert torch.equal(obs, row.expand(-1, 3)) and torch.equal(action, -row.expand(-1, 2))
+  assert torch.equal(next_obs, row.expand(-1, 3) + 0.5) and torch.equal(discount, reward % 2)
 
 
 @pytest.mark.parametrize('added', [2, 5, 6])  # filling, full with the cursor inside, full at 0
