@@ -121,29 +121,29 @@ class TwinQ(nn.Module):
       out.append(x.relu_() if i < last else x)
     return out
 
-  def backward(self, activations, grad_q, grads, weight_rows, input_columns):
-    """Backpropagates dL/dQ (2, B) of two losses on different rows.
+  def backward(self, activations, grad_q, grads=None, input_columns=None):
+    """Backpropagates dL/dQ (2, B) from the Q values of `activations`.
 
-    Rows [0, weight_rows) carry the critic loss: its gradient fills `grads` (in `parameters()`
-    order: the weights, then the biases). The other rows carry the actor loss, which only
-    needs dL/d input; returns it for the columns `input_columns` (a slice), summed over both
-    critics: (B − weight_rows, columns).
+    Fills `grads` (in `parameters()` order: the weights, then the biases) when given, and
+    returns dL/d input for the columns `input_columns` (a slice), summed over both critics,
+    (B, columns), when given.
     """
     upstream = grad_q.unsqueeze(-1)
     n = len(self.layers)
     for i in reversed(range(n)):
       w, below = self.layers[i][0], activations[i]
-      rows = upstream[:, :weight_rows]
-      torch.bmm(below[:, :weight_rows].transpose(1, 2), rows, out=grads[i])
-      torch.sum(rows, 1, keepdim=True, out=grads[n + i])
+      if grads is not None:
+        torch.bmm(below.transpose(1, 2), upstream, out=grads[i])
+        torch.sum(upstream, 1, keepdim=True, out=grads[n + i])
       if i == 0:
         break
       # The Q layer has one output: its product is an outer product, cheaper broadcast.
       upstream = (upstream * w.transpose(1, 2) if w.shape[-1] == 1
                   else torch.bmm(upstream, w.transpose(1, 2)))
       relu_backward_(upstream, below)
-    actor_rows = upstream[:, weight_rows:]
-    return torch.bmm(actor_rows, self.layers[0][0][:, input_columns].transpose(1, 2)).sum(0)
+    if input_columns is not None:
+      return torch.bmm(upstream, self.layers[0][0][:, input_columns].transpose(1, 2)).sum(0)
+    return None
 
 
 def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
@@ -296,19 +296,20 @@ class SAC:
     target = reward + self.config.gamma * discount * (next_q - alpha * log_prob[n_grad:])
     grads = self.params.grads
     n_actor = 2 * len(self._actor_layers)
-    # Both critic passes on s at once: rows [0, B) at the replayed a, rows [B, 2B) at ã.
-    a_pi, log_prob_pi = new_action[:batch], log_prob[:batch]
-    acts = self.critic.activations(torch.cat([torch.cat([obs, action], dim=-1),
-                                              torch.cat([obs, a_pi], dim=-1)]))
-    q, q_pi = acts[-1].squeeze(-1).split(batch, dim=1)
+    # The critic loss at the replayed a; its gradient goes to the critics' weights.
+    acts = self.critic.activations(torch.cat([obs, action], dim=-1))
+    q = acts[-1].squeeze(-1)
     error = q - target
     critic_loss = (error**2).sum() / batch
+    self.critic.backward(acts, error * (2.0 / batch), grads=grads[n_actor:])
+    # The actor loss at ã ~ π(·|s), through the critics as they were; the actor sees dQ/dã.
+    a_pi, log_prob_pi = new_action[:batch], log_prob[:batch]
+    acts = self.critic.activations(torch.cat([obs, a_pi], dim=-1))
+    q_pi = acts[-1].squeeze(-1)
     first = q_pi[0] <= q_pi[1]  # which critic min() picks
     actor_loss = (alpha * log_prob_pi - torch.where(first, q_pi[0], q_pi[1])).mean()
-    grad_q = torch.cat([error * (2.0 / batch), torch.stack([first, ~first]) * (-1.0 / batch)], 1)
-    # Critic weights learn from the critic loss only (rows [0, B)); the actor sees dQ/dã.
-    grad_action = self.critic.backward(acts, grad_q, grads[n_actor:], batch,
-                                       slice(obs.shape[1], None))
+    grad_q_pi = torch.stack([first, ~first]) * (-1.0 / batch)
+    grad_action = self.critic.backward(acts, grad_q_pi, input_columns=slice(obs.shape[1], None))
 
     # d/du of the actor loss through a = tanh(u) and through log π, whose u-dependence is
     # −log(1 − tanh²u) (derivative 2a); log π also has −log σ directly.
