@@ -21,6 +21,7 @@ from absl import app, flags
 from absl.testing import flagsaver
 
 from agents import malloc, train
+from agents.actor_worker import ActorWorker
 from agents.collector import Collector
 from agents.replay import Replay
 from agents.sac import SAC
@@ -32,9 +33,12 @@ _TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-en
 OBS, ACT, HIDDEN, BATCH = 14, 2, 100, 256
 
 
-def this_agent_rate(updates):
-  """Updates/s of `agents.sac.SAC` on random batches."""
+def this_agent_rate(updates, actor_worker):
+  """Updates/s of `agents.sac.SAC` on random batches, with the actor's half in an
+  `ActorWorker` process when `actor_worker`."""
   agent = SAC(OBS, ACT)
+  if actor_worker:
+    agent.actor_worker = ActorWorker(agent)
   g = torch.Generator().manual_seed(0)
   data = (torch.randn(BATCH, OBS, generator=g), torch.rand(BATCH, ACT, generator=g) * 2 - 1,
           torch.randn(BATCH, generator=g), torch.randn(BATCH, OBS, generator=g),
@@ -44,7 +48,10 @@ def this_agent_rate(updates):
   start = time.perf_counter()
   for _ in range(updates):
     agent.update(*data)
-  return updates / (time.perf_counter() - start)
+  rate = updates / (time.perf_counter() - start)
+  if actor_worker:
+    agent.actor_worker.close()
+  return rate
 
 
 def collector_step_ms(steps):
@@ -100,9 +107,9 @@ def stable_baselines3_rate(updates):
   return updates / (time.perf_counter() - start)
 
 
-def end_to_end_rate(steps, collector):
-  """Environment steps/s of `agents.train` (one update per step) with `collector` ('inline'
-  or 'process'), from its own log's clock.
+def end_to_end_rate(steps, collector, actor_gradients):
+  """Environment steps/s of `agents.train` (one update per step) with its flags `collector`
+  and `actor_gradients` ('inline' or 'process'), from its own log's clock.
 
   Measured between the first and the last episode that end after learning has started, so
   start-up, the random-action warm-up and compilation of the model are left out.
@@ -111,7 +118,8 @@ def end_to_end_rate(steps, collector):
   with tempfile.TemporaryDirectory() as workdir:
     with flagsaver.flagsaver(workdir=workdir, total_steps=warmup + steps, learning_starts=warmup,
                              eval_every=10**9, checkpoint_every=10**9, replay_size=50_000,
-                             progress_every=10**9, collector=collector):
+                             progress_every=10**9, collector=collector,
+                             actor_gradients=actor_gradients):
       train.train(flags.FLAGS)
     with open(os.path.join(workdir, 'log.csv')) as f:
       rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
@@ -125,26 +133,31 @@ def main(argv):
   del argv
   torch.set_num_threads(flags.FLAGS.threads)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
-  ours = this_agent_rate(_UPDATES.value)
+  ours = this_agent_rate(_UPDATES.value, actor_worker=False)
+  split = this_agent_rate(_UPDATES.value, actor_worker=True)
   theirs = stable_baselines3_rate(_UPDATES.value)
   collector_ms = collector_step_ms(2000)
   sample_ms = replay_sample_ms(2000)
-  inline = end_to_end_rate(_TRAIN_STEPS.value, 'inline')
-  process = end_to_end_rate(_TRAIN_STEPS.value, 'process')
+  layouts = {  # name: (--collector, --actor_gradients)
+      'all inline': ('inline', 'inline'),
+      'collector process': ('process', 'inline'),
+      'both processes': ('process', 'process')}
+  rates = {name: end_to_end_rate(_TRAIN_STEPS.value, *layout) for name, layout in layouts.items()}
   print(f'torch threads: {flags.FLAGS.threads}')
-  print(f'this SAC:               {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
+  print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
+  print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
   if theirs is None:
     print('stable-baselines3 SAC:  not installed (pip install -e ".[bench]")')
   else:
     print(f'stable-baselines3 SAC:  {theirs:8.1f} updates/s ({1e3 / theirs:.2f} ms/update)')
-    print(f'ratio this / sb3:       {ours / theirs:8.2f}')
+    print(f'ratio this / sb3:       {ours / theirs:8.2f} inline, {split / theirs:.2f} with the '
+          'actor worker')
   print(f'collector step:         {collector_ms:8.3f} ms (actor actions and f_sym)')
   print(f'replay draw of {BATCH}:     {sample_ms:8.3f} ms (from a full 1M replay)')
-  for name, steps in (('inline', inline), ('process', process)):
-    print(f'end-to-end, {name + ":":9s}   {steps:8.1f} steps/s '
+  for name, steps in rates.items():
+    print(f'end-to-end, {name + ":":18s} {steps:6.1f} steps/s '
           f'(10M steps in {1e7 / steps / 3600:.1f} h)')
-  print(f'ratio process / inline: {process / inline:8.2f}')
-
+  print(f'ratio both processes / all inline: {rates["both processes"] / rates["all inline"]:.2f}')
 
 if __name__ == '__main__':
   app.run(main)

@@ -160,15 +160,21 @@ class FlatParameters:
   """
 
   def __init__(self, *modules):
-    params = [p for m in modules for p in m.parameters()]
-    self.data = torch.cat([p.detach().reshape(-1) for p in params])
-    self.grad = torch.zeros_like(self.data)
-    self.grads = []
+    self._params = [p for m in modules for p in m.parameters()]
+    data = torch.cat([p.detach().reshape(-1) for p in self._params])
+    self.adopt(data, torch.zeros_like(data))
+
+  def adopt(self, data, grad):
+    """Makes the parameters views of `data` (taking its values) and the gradients views of
+    `grad`: flat tensors of the same size, e.g. another process's, in shared memory."""
+    if data.shape != grad.shape or len(data) != sum(p.numel() for p in self._params):
+      raise ValueError(f'{len(data)} values for {sum(p.numel() for p in self._params)} parameters')
+    self.data, self.grad, self.grads = data, grad, []
     offset = 0
-    for p in params:
+    for p in self._params:
       n = p.numel()
-      p.data = self.data[offset:offset + n].view_as(p)
-      self.grads.append(self.grad[offset:offset + n].view_as(p))
+      p.data = data[offset:offset + n].view_as(p)
+      self.grads.append(grad[offset:offset + n].view_as(p))
       offset += n
 
 
@@ -243,6 +249,9 @@ class SAC:
       mirror = tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror)
     self.mirror = mirror
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
+    self.obs_size, self.action_size = obs_size, action_size
+    # Computes `actor_gradients` in another process when set (`agents.actor_worker`).
+    self.actor_worker = None
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
 
@@ -265,45 +274,53 @@ class SAC:
     """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|², per row of `obs`."""
     return f_sym(self.actor, obs, *self.mirror)
 
-  @torch.no_grad()
-  def gradients(self, obs, action, reward, next_obs, discount):
-    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ; returns the losses.
-
-    Critic loss: Σ_k mean (Q_k(s, a) − y)², y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')).
-    Actor loss: mean(α log π(ã|s) − min_k Q_k(s, ã)), ã ~ π(·|s), through critics held fixed
-    (the simultaneous update of Haarnoja et al., 2018, Alg. 1), plus ω_s times the mean mirror
-    deviation when `symmetry_loss_weight` is set. One actor pass serves [s; Ψ_o(s); s'].
-    """
-    batch = len(obs)
-    symmetric = bool(self.symmetry_loss_weight)
-    rows = [obs, obs[:, self.mirror[0]]] if symmetric else [obs]
-    n_grad = len(rows) * batch  # rows whose actor outputs get gradients
-    x = [torch.cat(rows + [next_obs])]
+  def _policy(self, obs, noise):
+    """The actor on `obs`, and a = tanh(μ + σ·noise) with log π(a|s) for its first len(noise)
+    rows; returns (layer activations, μ, raw log σ, clamped log σ, σ, a, log π)."""
+    x = [obs]
     for i, layer in enumerate(self._actor_layers):
       y = torch.addmm(layer.bias, x[-1], layer.weight.t())
       x.append(y.relu_() if i < 2 else y)
     mean, raw_log_std = x[-1].chunk(2, dim=-1)
     log_std = raw_log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
-    std = log_std.exp()
-    noise = torch.randn_like(mean)
-    pre_tanh = torch.addcmul(mean, std, noise)
-    new_action = torch.tanh(pre_tanh)
-    log_prob = (-0.5 * noise**2 - log_std - HALF_LOG_TWO_PI
+    rows = len(noise)
+    std = log_std[:rows].exp()
+    pre_tanh = torch.addcmul(mean[:rows], std, noise)
+    action = torch.tanh(pre_tanh)
+    log_prob = (-0.5 * noise**2 - log_std[:rows] - HALF_LOG_TWO_PI
                 - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
-    alpha = float(self.alpha)
+    return x, mean, raw_log_std, log_std, std, action, log_prob
 
-    next_q = self.critic_target(next_obs, new_action[n_grad:]).min(0).values
-    target = reward + self.config.gamma * discount * (next_q - alpha * log_prob[n_grad:])
-    grads = self.params.grads
-    n_actor = 2 * len(self._actor_layers)
-    # The critic loss at the replayed a; its gradient goes to the critics' weights.
+  @torch.no_grad()
+  def critic_gradients(self, obs, action, reward, next_obs, discount, next_noise, alpha):
+    """Fills the critics' part of `self.params.grad` with d(critic loss)/dθ_Q.
+
+    Critic loss: Σ_k mean (Q_k(s, a) − y)², y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')),
+    a' = tanh(μ(s') + σ(s')·next_noise). Returns (critic loss, Q(s, a) of both critics (2, B)).
+    """
+    *_, next_action, next_log_prob = self._policy(next_obs, next_noise)
+    next_q = self.critic_target(next_obs, next_action).min(0).values
+    target = reward + self.config.gamma * discount * (next_q - alpha * next_log_prob)
     acts = self.critic.activations(torch.cat([obs, action], dim=-1))
     q = acts[-1].squeeze(-1)
     error = q - target
-    critic_loss = (error**2).sum() / batch
-    self.critic.backward(acts, error * (2.0 / batch), grads=grads[n_actor:])
-    # The actor loss at ã ~ π(·|s), through the critics as they were; the actor sees dQ/dã.
-    a_pi, log_prob_pi = new_action[:batch], log_prob[:batch]
+    batch = len(obs)
+    self.critic.backward(acts, error * (2.0 / batch),
+                         grads=self.params.grads[2 * len(self._actor_layers):])
+    return (error**2).sum() / batch, q
+
+  @torch.no_grad()
+  def actor_gradients(self, obs, noise, alpha):
+    """Fills the actor's part of `self.params.grad` with d(actor loss)/dθ_π.
+
+    Actor loss: mean(α log π(ã|s) − min_k Q_k(s, ã)), ã = tanh(μ(s) + σ(s)·noise), through
+    critics held fixed, plus ω_s times the mean mirror deviation when `symmetry_loss_weight` is
+    set. Returns (actor loss, log π(ã|s) (B,)).
+    """
+    batch = len(obs)
+    symmetric = bool(self.symmetry_loss_weight)
+    rows = torch.cat([obs, obs[:, self.mirror[0]]]) if symmetric else obs
+    x, mean, raw_log_std, log_std, std, a_pi, log_prob_pi = self._policy(rows, noise)
     acts = self.critic.activations(torch.cat([obs, a_pi], dim=-1))
     q_pi = acts[-1].squeeze(-1)
     first = q_pi[0] <= q_pi[1]  # which critic min() picks
@@ -315,9 +332,9 @@ class SAC:
     # −log(1 − tanh²u) (derivative 2a); log π also has −log σ directly.
     grad_log_prob = alpha / batch
     grad_mean = grad_action * (1 - a_pi**2) + (2 * grad_log_prob) * a_pi  # = d/du
-    grad_log_std = grad_mean * std[:batch] * noise[:batch] - grad_log_prob
+    grad_log_std = grad_mean * std * noise - grad_log_prob
     if symmetric:  # ω_s·mean|tanh(μ(s)) − Ψ_a tanh(μ(Ψ_o s))|², deterministic actions
-      det = torch.tanh(mean[:n_grad])
+      det = torch.tanh(mean)
       here, there = det[:batch], det[batch:]
       deviation = here - there[:, self.mirror[1]]
       actor_loss = actor_loss + self.symmetry_loss_weight * (deviation**2).sum(-1).mean()
@@ -326,15 +343,39 @@ class SAC:
       # Ψ_o(s) rows get no gradient from the SAC loss, only from the mirror term.
       grad_mean = torch.cat([grad_mean, torch.zeros_like(grad_mean)]) + grad_det * (1 - det**2)
       grad_log_std = torch.cat([grad_log_std, torch.zeros_like(grad_log_std)])
-    in_range = log_std[:n_grad] == raw_log_std[:n_grad]  # the clamp passes gradient inside
+    in_range = log_std == raw_log_std  # the clamp passes gradient inside its range
     upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)
+    grads = self.params.grads
     for i in reversed(range(len(self._actor_layers))):
-      below = x[i][:n_grad]
+      below = x[i]
       torch.mm(upstream.t(), below, out=grads[2 * i])
       torch.sum(upstream, 0, out=grads[2 * i + 1])
       if i > 0:
         upstream = relu_backward_(torch.mm(upstream, self._actor_layers[i].weight), below)
-    return critic_loss, actor_loss, q, log_prob_pi
+    return actor_loss, log_prob_pi
+
+  @torch.no_grad()
+  def gradients(self, obs, action, reward, next_obs, discount):
+    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ; returns (critic loss,
+    actor loss, Q(s, a), log π(ã|s)).
+
+    The simultaneous update of Haarnoja et al. (2018, Alg. 1): both losses at the same θ. The
+    noise of ã ~ π(·|s) and of a' ~ π(·|s') is one draw from torch's global stream. With
+    `actor_worker` set, the actor's half runs there while the critics' half runs here.
+    """
+    batch = len(obs)
+    n_policy = batch * (2 if self.symmetry_loss_weight else 1)  # rows [s; Ψ_o(s) when used]
+    noise = torch.randn(n_policy + batch, self.action_size)
+    alpha = float(self.alpha)
+    if self.actor_worker is None:
+      actor_loss, log_prob = self.actor_gradients(obs, noise[:batch], alpha)
+    else:
+      self.actor_worker.start(obs, noise[:batch], alpha, self.symmetry_loss_weight)
+    critic_loss, q = self.critic_gradients(obs, action, reward, next_obs, discount,
+                                           noise[n_policy:], alpha)
+    if self.actor_worker is not None:
+      actor_loss, log_prob = self.actor_worker.result()
+    return critic_loss, actor_loss, q, log_prob
 
   @torch.no_grad()
   def update(self, obs, action, reward, next_obs, discount):

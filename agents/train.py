@@ -7,7 +7,8 @@ Writes to --workdir: `log.csv` (one row per episode), `eval.csv` (periodic evalu
 ω_v ∈ {0, 1, 2.5}), `checkpoint.pt` (+ `replay.pt`) every --checkpoint_every steps, and the
 current actor as `policy.safetensors` + `policy.json`. A progress line goes to stderr.
 
-The environment steps in a second process while the learner updates (`agents.collector`);
+The actor's half of each update runs in a second process while this one computes the
+critics' half (`agents.actor_worker`); the environment may step in another (`agents.collector`);
 `--init_from` starts a run from another run's networks and replay, for fine-tuning.
 """
 
@@ -22,6 +23,7 @@ from absl import app, flags, logging
 
 import biped_suite
 from agents import checkpoint, csvfile, evaluation, malloc, policy
+from agents.actor_worker import ActorWorker
 from agents.collector import Collector, CollectorProcess, unpack
 from agents.progress import ProgressLine
 from agents.replay import Replay
@@ -68,12 +70,16 @@ flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
 flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
 flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
 flags.DEFINE_float('progress_every', 5.0, 'Seconds between progress lines.')
-flags.DEFINE_enum('collector', 'process', ['process', 'inline'],
-                  'Step the environment in a second process, beside the learner\'s update '
-                  '(process), or in this one (inline). The same transitions either way.')
+flags.DEFINE_enum('collector', 'inline', ['process', 'inline'],
+                  'Step the environment in this process (inline) or in a second one, beside the '
+                  'learner\'s update (process). The same transitions either way.')
+flags.DEFINE_enum('actor_gradients', 'process', ['process', 'inline'],
+                  'Compute the actor\'s half of each update in a second process while this one '
+                  'computes the critics\' (process), or both here (inline). The same numbers '
+                  'either way. On 2 cores, use one second process, not both (BUILD_NOTES).')
 
 EVAL_COMMANDS = (0.0, 1.0, 2.5)
-SPEED_ONLY = {'collector'}  # flags that may change on --resume: they change no result
+SPEED_ONLY = {'collector', 'actor_gradients'}  # flags that may change on --resume: they change no result
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
@@ -174,7 +180,7 @@ def train(flag_values):
       'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
       'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
       'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from',
-      'low_command_probability')}
+      'low_command_probability', 'actor_gradients')}
   run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
   run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
 
@@ -222,6 +228,8 @@ def train(flag_values):
         'torch_rng': torch.get_rng_state(), **collector.state()})
     policy.save(os.path.join(workdir, 'policy.safetensors'), agent.actor, run_config)
 
+  if flag_values.actor_gradients == 'process':
+    agent.actor_worker = ActorWorker(agent)
   make_collector = CollectorProcess if flag_values.collector == 'process' else Collector
   collector = make_collector(task_kwargs(flag_values), flag_values.seed, flag_values.hidden,
                              symmetry_reward=flag_values.symmetry == 'reward')
@@ -309,6 +317,9 @@ def train(flag_values):
       save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
   finally:
     collector.close()
+    if agent.actor_worker is not None:
+      agent.actor_worker.close()
+      agent.actor_worker = None
     progress.close()
     if writer is not None:
       writer.close()

@@ -185,20 +185,22 @@ def test_learning_curve_plots_a_run_and_rejects_other_folders(tmp_path):
     learning_curve.plot(str(tmp_path), str(tmp_path / 'x.png'), window=2)
 
 
-def test_the_collector_process_gives_the_inline_run_exactly(tmp_path):
-  inline, process = tmp_path / 'inline', tmp_path / 'process'
-  run_in_process(inline, total_steps=400, collector='inline', symmetry='reward',
-                 curriculum='scaled')
-  run_in_process(process, total_steps=400, collector='process', symmetry='reward',
-                 curriculum='scaled')
+@pytest.mark.parametrize('collector, actor_gradients', [('process', 'inline'),
+                                                        ('inline', 'process')])
+def test_second_processes_give_the_inline_run_exactly(tmp_path, collector, actor_gradients):
+  inline, split = tmp_path / 'inline', tmp_path / 'split'
+  run_in_process(inline, total_steps=400, collector='inline', actor_gradients='inline',
+                 symmetry='reward', curriculum='scaled')
+  run_in_process(split, total_steps=400, collector=collector, actor_gradients=actor_gradients,
+                 symmetry='reward', curriculum='scaled')
   a = checkpoint.load(str(inline / 'checkpoint.pt'))
-  b = checkpoint.load(str(process / 'checkpoint.pt'))
+  b = checkpoint.load(str(split / 'checkpoint.pt'))
   for part in ('actor', 'critic', 'optimizer'):
     for name, value in a['agent'][part].items():
       torch.testing.assert_close(b['agent'][part][name], value, rtol=0, atol=0)
   torch.testing.assert_close(a['noise_rng'], b['noise_rng'], rtol=0, atol=0)
   replay_a = checkpoint.load(str(inline / 'replay.pt'))
-  replay_b = checkpoint.load(str(process / 'replay.pt'))
+  replay_b = checkpoint.load(str(split / 'replay.pt'))
   for name in ('obs', 'action', 'reward'):
     torch.testing.assert_close(replay_a[name], replay_b[name], rtol=0, atol=0)
 

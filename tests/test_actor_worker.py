@@ -1,0 +1,78 @@
+"""The actor's half of the update in a second process gives the inline update's numbers."""
+
+import pytest
+import torch
+
+from agents.actor_worker import ActorWorker
+from agents.sac import SAC, Config
+from test_sac import ACT, MIRROR, OBS, batch
+
+def trained(config, worker, updates=4):
+  """Parameters, α and the last update's numbers after `updates` updates from seed 0."""
+  torch.manual_seed(0)
+  agent = SAC(OBS, ACT, config, mirror=MIRROR)
+  if worker:
+    agent.actor_worker = ActorWorker(agent)
+  try:
+    torch.manual_seed(1)
+    for i in range(updates):
+      metrics = agent.update(*batch(seed=i))
+  finally:
+    if worker:
+      agent.actor_worker.close()
+  return agent.params.data.clone(), agent.log_alpha.clone(), metrics
+
+
+@pytest.mark.parametrize('config', [
+    Config(batch_size=32),
+    Config(batch_size=32, autotune=True, symmetry_loss_weight=0.15)], ids=['plain', 'tuned_mirror'])
+def test_updates_with_a_worker_equal_inline_updates_bit_for_bit(config):
+  inline, split = trained(config, worker=False), trained(config, worker=True)
+  assert torch.equal(inline[0], split[0])
+  assert torch.equal(inline[1], split[1])
+  for key, value in inline[2].items():
+    assert torch.equal(value, split[2][key]), key
+
+
+@pytest.fixture
+def agent_with_worker():
+  agent = SAC(OBS, ACT, Config(batch_size=32))
+  agent.actor_worker = ActorWorker(agent)
+  yield agent
+  agent.actor_worker.close()
+
+
+def test_an_error_in_the_worker_is_raised_with_its_traceback(agent_with_worker):
+  agent_with_worker.symmetry_loss_weight = 0.1  # without mirror permutations: fails there
+  with pytest.raises(RuntimeError, match='(?s)actor worker failed.*TypeError'):
+    agent_with_worker.update(*batch())
+
+
+def test_a_dead_worker_is_reported(agent_with_worker):
+  agent_with_worker.actor_worker._process.kill()  # pylint: disable=protected-access
+  agent_with_worker.actor_worker._process.join()  # pylint: disable=protected-access
+  with pytest.raises(RuntimeError, match='actor worker died'):
+    agent_with_worker.update(*batch())
+
+
+def test_calls_out_of_order_and_oversized_batches_are_refused(agent_with_worker):
+  worker = agent_with_worker.actor_worker
+  with pytest.raises(RuntimeError, match='without a start'):
+    worker.result()
+  with pytest.raises(ValueError, match='batch 32'):
+    worker.start(torch.zeros(33, OBS), torch.zeros(33, ACT), 0.2, 0.0)
+  obs, *_ = batch()
+  worker.start(obs, torch.zeros(32, ACT), 0.2, 0.0)
+  with pytest.raises(RuntimeError, match='in flight'):
+    worker.start(obs, torch.zeros(32, ACT), 0.2, 0.0)
+  loss, log_prob = worker.result()
+  assert torch.isfinite(loss) and log_prob.shape == (32,)
+
+
+def test_close_ends_the_process():
+  agent = SAC(OBS, ACT, Config(batch_size=32))
+  worker = ActorWorker(agent)
+  agent.actor_worker = worker
+  agent.update(*batch())
+  worker.close()
+  assert not worker._process.is_alive()  # pylint: disable=protected-access
