@@ -1,12 +1,13 @@
-"""The actor's half of each SAC update, computed in a second process: `ActorWorker`.
+"""Half of each SAC update, computed in a second process: `ActorWorker`.
 
 SAC's simultaneous update (Haarnoja et al., 2018, Alg. 1) takes the critics' and the actor's
-gradients at the same parameters, so the two are independent. With
-`agent.actor_worker = ActorWorker(agent)`, `SAC.gradients` computes the critics' half in this
-process while the worker computes `SAC.actor_gradients` in another, on one copy of the
-parameters and gradients in shared memory; the batch and the noise travel there too. The
-arithmetic is the one of the inline update (`tests/test_actor_worker.py` compares them bit for
-bit); it only runs on two cores at once.
+gradients at the same parameters, so they are independent. With
+`agent.actor_worker = ActorWorker(agent)`, `SAC.start_update` hands the batch and its noise to
+the worker, which computes the TD target (`SAC.td_target`) and then the actor's gradients
+(`SAC.actor_gradients`), on one copy of the parameters and gradients in shared memory. Here,
+the trainer steps the environment meanwhile, and `SAC.finish_update` computes the critics'
+gradients from the target as soon as it is in. The arithmetic is the one of the inline update
+(`tests/test_actor_worker.py` compares them bit for bit); it only runs on two cores at once.
 
 Hand-offs are POSIX semaphores, tried in a spin before blocking: a try is ~1 µs, where a pipe's
 round trip costs ~76 µs on these machines (BUILD_NOTES, session 4). A worker that has waited
@@ -25,13 +26,13 @@ from agents.sac import SAC
 
 SPIN_S = 2e-3          # how long a waiting side spins before it blocks, s
 POLL_S = 0.1           # a blocked side checks that the other one lives this often, s
-_OK, _FAILED = 0, 1    # the worker's status after an update
+_FAILED = 1            # the worker's status after a failed job (0 before)
 
 
 class ActorWorker:
-  """A process that computes `agent.actor_gradients` for `agent`'s updates.
+  """A process that computes `td_target` and `actor_gradients` for `agent`'s updates.
 
-  Moves `agent`'s flat parameters and gradients to shared memory. Attach it as
+  Moves `agent`'s flat parameters, gradients and target parameters to shared memory. Attach it as
   `agent.actor_worker`; `close()` ends the process. An exception there is raised here, as a
   RuntimeError carrying its traceback.
   """
@@ -39,47 +40,65 @@ class ActorWorker:
   def __init__(self, agent):
     agent.params.data.share_memory_()  # in place: the networks' views follow
     agent.params.grad.share_memory_()
-    batch = agent.config.batch_size
-    self._obs = torch.zeros(batch, agent.obs_size).share_memory_()
-    self._noise = torch.zeros(batch, agent.action_size).share_memory_()
+    agent.target_params.data.share_memory_()
+    batch, obs_size, action_size = agent.config.batch_size, agent.obs_size, agent.action_size
+    self._buffers = {name: torch.zeros(shape).share_memory_() for name, shape in (
+        ('obs', (batch, obs_size)), ('noise', (batch, action_size)), ('reward', (batch,)),
+        ('next_obs', (batch, obs_size)), ('discount', (batch,)),
+        ('next_noise', (batch, action_size)), ('target', (batch,)), ('actor_loss', (1,)),
+        ('log_prob', (batch,)))}
     self._inputs = torch.zeros(3, dtype=torch.float64).share_memory_()  # rows, α, ω_s
-    self._actor_loss = torch.zeros(1).share_memory_()
-    self._log_prob = torch.zeros(batch).share_memory_()
     self._status = torch.zeros(1, dtype=torch.int64).share_memory_()
     context = torch.multiprocessing.get_context('spawn')
+    # `go` starts a job; `done` is released twice per job: the target is in, the actor's too.
     self._go, self._done = context.Semaphore(0), context.Semaphore(0)
     self._errors, child = context.Pipe(duplex=False)
     self._process = context.Process(target=_serve, daemon=True, args=(
-        self._go, self._done, child, agent.params.data, agent.params.grad, self._obs,
-        self._noise, self._inputs, self._actor_loss, self._log_prob, self._status,
-        agent.obs_size, agent.action_size, agent.config, agent.mirror, os.getpid()))
+        self._go, self._done, child, agent.params.data, agent.params.grad,
+        agent.target_params.data, self._buffers,
+        self._inputs, self._status, obs_size, action_size, agent.config, agent.mirror,
+        os.getpid()))
     self._process.start()
     child.close()
-    self._rows = 0  # of the update in flight; 0 when none
+    self._rows = 0         # of the job in flight; 0 when none
+    self._target = None    # its target, once taken
+    self._failure = None   # the worker's traceback, once it failed
 
-  def start(self, obs, noise, alpha, symmetry_loss_weight):
-    """Starts `actor_gradients(obs, noise, alpha)` with ω_s = `symmetry_loss_weight` there."""
+  def start(self, obs, noise, reward, next_obs, discount, next_noise, alpha,
+            symmetry_loss_weight):
+    """Starts `td_target(reward, next_obs, discount, next_noise, alpha)`, then
+    `actor_gradients(obs, noise, alpha)` with ω_s = `symmetry_loss_weight`, there."""
+    if self._failure is not None:
+      raise RuntimeError(self._failure)
     if self._rows:
-      raise RuntimeError('start() while an update is in flight')
-    rows = len(obs)
-    if rows > len(self._obs) or len(noise) != rows:
-      raise ValueError(f'{rows} observations and {len(noise)} noise rows for a worker of '
-                       f'batch {len(self._obs)}')
-    self._obs[:rows] = obs
-    self._noise[:rows] = noise
+      raise RuntimeError('start() while a job is in flight')
+    rows, capacity = len(obs), len(self._buffers['obs'])
+    inputs = dict(obs=obs, noise=noise, reward=reward, next_obs=next_obs, discount=discount,
+                  next_noise=next_noise)
+    if rows > capacity or any(len(value) != rows for value in inputs.values()):
+      raise ValueError(f'rows {[len(v) for v in inputs.values()]} for a worker of batch '
+                       f'{capacity}')
+    for name, value in inputs.items():
+      self._buffers[name][:rows] = value
     self._inputs.copy_(torch.tensor([rows, alpha, symmetry_loss_weight], dtype=torch.float64))
     self._rows = rows
     self._go.release()
 
-  def result(self):
-    """(actor loss, log π(ã|s)) of the update in flight, once the actor's gradients are in."""
+  def target(self):
+    """The TD target (rows,) of the job in flight, once it is in."""
     if not self._rows:
-      raise RuntimeError('result() without a start()')
-    rows, self._rows = self._rows, 0
-    _wait(self._done, self._process.is_alive, 'the actor worker died')
-    if int(self._status) == _FAILED:
-      raise RuntimeError(f'the actor worker failed:\n{self._errors.recv()}')
-    return self._actor_loss[0].clone(), self._log_prob[:rows].clone()
+      raise RuntimeError('target() without a start()')
+    if self._target is None:
+      self._take()
+      self._target = self._buffers['target'][:self._rows].clone()
+    return self._target
+
+  def result(self):
+    """(actor loss, log π(ã|s)) of the job in flight, once the actor's gradients are in."""
+    self.target()
+    self._take()
+    rows, self._rows, self._target = self._rows, 0, None
+    return self._buffers['actor_loss'][0].clone(), self._buffers['log_prob'][:rows].clone()
 
   def close(self):
     if self._process.is_alive():
@@ -89,6 +108,13 @@ class ActorWorker:
     if self._process.is_alive():
       self._process.kill()
     self._errors.close()
+
+  def _take(self):
+    _wait(self._done, self._process.is_alive, 'the actor worker died')
+    if int(self._status) == _FAILED:
+      self._rows, self._target = 0, None
+      self._failure = f'the actor worker failed:\n{self._errors.recv()}'
+      raise RuntimeError(self._failure)
 
 
 def _wait(semaphore, alive, died_message):
@@ -103,13 +129,14 @@ def _wait(semaphore, alive, died_message):
     os.sched_yield()  # lets a process that shares this core (a collector) run
 
 
-def _serve(go, done, errors, data, grad, obs, noise, inputs, actor_loss, log_prob, status,
-           obs_size, action_size, config, mirror, parent):
-  """The worker process: one `actor_gradients` per release of `go`, until zero rows."""
+def _serve(go, done, errors, data, grad, target_data, buffers, inputs, status, obs_size,
+           action_size, config, mirror, parent):
+  """The worker process: one job per release of `go`, until a job of zero rows."""
   torch.set_num_threads(1)
   malloc.keep_freed_memory()
   agent = SAC(obs_size, action_size, config, mirror)
   agent.params.adopt(data, grad)
+  agent.target_params.adopt(target_data, agent.target_params.grad)
   while True:
     try:
       _wait(go, lambda: os.getppid() == parent, 'the trainer died')
@@ -119,15 +146,21 @@ def _serve(go, done, errors, data, grad, obs, noise, inputs, actor_loss, log_pro
     rows = int(rows)
     if not rows:
       return
+    part = {name: value[:rows] for name, value in buffers.items()}
+    released = 0
     try:
+      part['target'][:] = agent.td_target(part['reward'], part['next_obs'], part['discount'],
+                                          part['next_noise'], alpha)
+      done.release()
+      released += 1
       agent.symmetry_loss_weight = symmetry_loss_weight
-      loss, log_prob_pi = agent.actor_gradients(obs[:rows], noise[:rows], alpha)
-      actor_loss[0] = loss
-      log_prob[:rows] = log_prob_pi
-      status[0] = _OK
+      loss, log_prob = agent.actor_gradients(part['obs'], part['noise'], alpha)
+      buffers['actor_loss'][0] = loss
+      part['log_prob'][:] = log_prob
     except Exception:  # pylint: disable=broad-except
       errors.send(traceback.format_exc())
       status[0] = _FAILED
-      done.release()
+      for _ in range(2 - released):
+        done.release()
       return
     done.release()

@@ -3,9 +3,9 @@
 Prints SAC updates/s of this agent at the paper's sizes (14-dim state, 2 actions, two hidden
 layers of 100, batch 256), the same for stable-baselines3's SAC with identical sizes when the
 `bench` extra is installed, end-to-end training steps/s of `agents.train` on the `train` task
-(one environment step + one update per step) with the environment stepped inline and in a
-collector process beside the learner, and the ratios; also the collector's cost per control
-step and a replay draw from a full 1M buffer. `--threads` (of agents.train)
+(one environment step + one update per step) in each layout of its second processes (the
+collector's and the actor worker's, `--collector` and `--actor_gradients`), and the ratios;
+also the collector's cost per control step and a replay draw from a full 1M buffer. `--threads` (of agents.train)
 sets torch threads for every measurement; glibc's malloc keeps freed memory
 (`agents.malloc`) for all of them, as in training.
 """
@@ -141,6 +141,7 @@ def main(argv):
   layouts = {  # name: (--collector, --actor_gradients)
       'all inline': ('inline', 'inline'),
       'collector process': ('process', 'inline'),
+      'actor worker': ('inline', 'process'),  # the default
       'both processes': ('process', 'process')}
   rates = {name: end_to_end_rate(_TRAIN_STEPS.value, *layout) for name, layout in layouts.items()}
   print(f'torch threads: {flags.FLAGS.threads}')
@@ -157,7 +158,8 @@ def main(argv):
   for name, steps in rates.items():
     print(f'end-to-end, {name + ":":18s} {steps:6.1f} steps/s '
           f'(10M steps in {1e7 / steps / 3600:.1f} h)')
-  print(f'ratio both processes / all inline: {rates["both processes"] / rates["all inline"]:.2f}')
+  for name in ('all inline', 'collector process'):
+    print(f'ratio actor worker / {name + ":":18s} {rates["actor worker"] / rates[name]:.2f}')
 
 if __name__ == '__main__':
   app.run(main)

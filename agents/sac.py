@@ -250,8 +250,10 @@ class SAC:
     self.mirror = mirror
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     self.obs_size, self.action_size = obs_size, action_size
-    # Computes `actor_gradients` in another process when set (`agents.actor_worker`).
+    # Computes `td_target` and `actor_gradients` in another process when set
+    # (`agents.actor_worker`).
     self.actor_worker = None
+    self._pending = None  # the batch, noise and α of a started update
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
 
@@ -292,15 +294,17 @@ class SAC:
     return x, mean, raw_log_std, log_std, std, action, log_prob
 
   @torch.no_grad()
-  def critic_gradients(self, obs, action, reward, next_obs, discount, next_noise, alpha):
-    """Fills the critics' part of `self.params.grad` with d(critic loss)/dθ_Q.
-
-    Critic loss: Σ_k mean (Q_k(s, a) − y)², y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')),
-    a' = tanh(μ(s') + σ(s')·next_noise). Returns (critic loss, Q(s, a) of both critics (2, B)).
-    """
+  def td_target(self, reward, next_obs, discount, next_noise, alpha):
+    """y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')), a' = tanh(μ(s') + σ(s')·next_noise),
+    from the target critics; (B,)."""
     *_, next_action, next_log_prob = self._policy(next_obs, next_noise)
     next_q = self.critic_target(next_obs, next_action).min(0).values
-    target = reward + self.config.gamma * discount * (next_q - alpha * next_log_prob)
+    return reward + self.config.gamma * discount * (next_q - alpha * next_log_prob)
+
+  @torch.no_grad()
+  def critic_gradients(self, obs, action, target):
+    """Fills the critics' part of `self.params.grad` with d(critic loss)/dθ_Q, for the critic
+    loss Σ_k mean (Q_k(s, a) − y)² with y = `target`. Returns (critic loss, Q(s, a) (2, B))."""
     acts = self.critic.activations(torch.cat([obs, action], dim=-1))
     q = acts[-1].squeeze(-1)
     error = q - target
@@ -355,39 +359,59 @@ class SAC:
     return actor_loss, log_prob_pi
 
   @torch.no_grad()
-  def gradients(self, obs, action, reward, next_obs, discount):
-    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ; returns (critic loss,
-    actor loss, Q(s, a), log π(ã|s)).
-
-    The simultaneous update of Haarnoja et al. (2018, Alg. 1): both losses at the same θ. The
-    noise of ã ~ π(·|s) and of a' ~ π(·|s') is one draw from torch's global stream. With
-    `actor_worker` set, the actor's half runs there while the critics' half runs here.
-    """
+  def start_update(self, obs, action, reward, next_obs, discount):
+    """Begins an update on a batch: draws its noise (one draw from torch's global stream for
+    ã ~ π(·|s) and a' ~ π(·|s')) and, with `actor_worker` set, starts there the TD target and
+    then the actor's gradients. What the caller does before `finish_update` overlaps that."""
+    if self._pending is not None:
+      raise RuntimeError('start_update() while an update is in flight')
     batch = len(obs)
     n_policy = batch * (2 if self.symmetry_loss_weight else 1)  # rows [s; Ψ_o(s) when used]
     noise = torch.randn(n_policy + batch, self.action_size)
-    alpha = float(self.alpha)
-    if self.actor_worker is None:
-      actor_loss, log_prob = self.actor_gradients(obs, noise[:batch], alpha)
-    else:
-      self.actor_worker.start(obs, noise[:batch], alpha, self.symmetry_loss_weight)
-    critic_loss, q = self.critic_gradients(obs, action, reward, next_obs, discount,
-                                           noise[n_policy:], alpha)
+    noise, next_noise, alpha = noise[:batch], noise[n_policy:], float(self.alpha)
     if self.actor_worker is not None:
-      actor_loss, log_prob = self.actor_worker.result()
-    return critic_loss, actor_loss, q, log_prob
+      self.actor_worker.start(obs, noise, reward, next_obs, discount, next_noise, alpha,
+                              self.symmetry_loss_weight)
+    self._pending = (obs, action, reward, next_obs, discount, noise, next_noise, alpha)
 
   @torch.no_grad()
-  def update(self, obs, action, reward, next_obs, discount):
+  def finish_update(self):
     """One Adam step of critics and actor (and α), then the Polyak update; returns tensors."""
-    critic_loss, actor_loss, q, log_prob = self.gradients(obs, action, reward, next_obs,
-                                                          discount)
+    critic_loss, actor_loss, q, log_prob = self._finish_gradients()
     self.optimizer.step(self.params.grad)
     if self.alpha_optimizer is not None:  # loss −log α·(log π + target entropy), averaged
       self.alpha_optimizer.step(-(log_prob + self.target_entropy).mean().reshape(1))
     self.target_params.data.lerp_(self.params.data[self._actor_size:], self.config.tau)
     return {'critic_loss': critic_loss, 'actor_loss': actor_loss, 'q': q.mean(),
             'entropy': -log_prob.mean()}
+
+  def update(self, obs, action, reward, next_obs, discount):
+    """`start_update` then `finish_update`."""
+    self.start_update(obs, action, reward, next_obs, discount)
+    return self.finish_update()
+
+  def gradients(self, obs, action, reward, next_obs, discount):
+    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ, without a step; returns
+    (critic loss, actor loss, Q(s, a), log π(ã|s))."""
+    self.start_update(obs, action, reward, next_obs, discount)
+    return self._finish_gradients()
+
+  @torch.no_grad()
+  def _finish_gradients(self):
+    """Both losses at the same θ: the simultaneous update of Haarnoja et al. (2018, Alg. 1)."""
+    if self._pending is None:
+      raise RuntimeError('finish_update() without a start_update()')
+    obs, action, reward, next_obs, discount, noise, next_noise, alpha = self._pending
+    self._pending = None
+    if self.actor_worker is None:
+      target = self.td_target(reward, next_obs, discount, next_noise, alpha)
+      actor_loss, log_prob = self.actor_gradients(obs, noise, alpha)
+    else:
+      target = self.actor_worker.target()
+    critic_loss, q = self.critic_gradients(obs, action, target)
+    if self.actor_worker is not None:
+      actor_loss, log_prob = self.actor_worker.result()
+    return critic_loss, actor_loss, q, log_prob
 
   def state_dict(self):
     state = {

@@ -266,15 +266,18 @@ def train(flag_values):
     while step < total:
       obs, action, reward, next_obs, discount, last = unpack(collector.result())
       step += 1
-      if not last and step < total:  # step t + 1 runs while update t does
-        collector.request(step < uniform_until, agent.actor_parameters)
       replay.add(obs, action, reward, next_obs, discount)
+      updating = step >= refill_until
+      if updating:  # the actor worker starts on update t ...
+        agent.start_update(*replay.sample(config.batch_size))
+      if not last and step < total:  # ... while step t + 1 runs, on the actor before update t
+        collector.request(step < uniform_until, agent.actor_parameters)
+      if updating:
+        metrics = agent.finish_update()
+        window_updates += 1
       ep_return += reward
       ep_length += 1
       ep_speed += abs(float(next_obs[0]))
-      if step >= refill_until:
-        metrics = agent.update(*replay.sample(config.batch_size))
-        window_updates += 1
 
       if last:
         episode += 1

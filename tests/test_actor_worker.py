@@ -46,6 +46,9 @@ def test_an_error_in_the_worker_is_raised_with_its_traceback(agent_with_worker):
   agent_with_worker.symmetry_loss_weight = 0.1  # without mirror permutations: fails there
   with pytest.raises(RuntimeError, match='(?s)actor worker failed.*TypeError'):
     agent_with_worker.update(*batch())
+  agent_with_worker.symmetry_loss_weight = 0.0
+  with pytest.raises(RuntimeError, match='(?s)actor worker failed.*TypeError'):  # stays failed
+    agent_with_worker.update(*batch())
 
 
 def test_a_dead_worker_is_reported(agent_with_worker):
@@ -55,18 +58,28 @@ def test_a_dead_worker_is_reported(agent_with_worker):
     agent_with_worker.update(*batch())
 
 
-def test_calls_out_of_order_and_oversized_batches_are_refused(agent_with_worker):
+def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker):
   worker = agent_with_worker.actor_worker
   with pytest.raises(RuntimeError, match='without a start'):
     worker.result()
+  obs, _, reward, next_obs, discount = batch()
+  noise = torch.zeros(32, ACT)
   with pytest.raises(ValueError, match='batch 32'):
-    worker.start(torch.zeros(33, OBS), torch.zeros(33, ACT), 0.2, 0.0)
-  obs, *_ = batch()
-  worker.start(obs, torch.zeros(32, ACT), 0.2, 0.0)
+    worker.start(torch.zeros(33, OBS), torch.zeros(33, ACT), reward, next_obs, discount, noise,
+                 0.2, 0.0)
+  with pytest.raises(ValueError, match='batch 32'):
+    worker.start(obs, noise, reward[:31], next_obs, discount, noise, 0.2, 0.0)
+  worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
   with pytest.raises(RuntimeError, match='in flight'):
-    worker.start(obs, torch.zeros(32, ACT), 0.2, 0.0)
+    worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
+  assert worker.target().shape == (32,)
   loss, log_prob = worker.result()
   assert torch.isfinite(loss) and log_prob.shape == (32,)
+  with pytest.raises(RuntimeError, match='finish_update\\(\\) without'):
+    agent_with_worker.finish_update()
+  agent_with_worker.start_update(*batch())
+  with pytest.raises(RuntimeError, match='in flight'):
+    agent_with_worker.start_update(*batch())
 
 
 def test_close_ends_the_process():
