@@ -5,9 +5,10 @@ layers of 100, batch 256), the same for stable-baselines3's SAC with identical s
 `bench` extra is installed, end-to-end training steps/s of `agents.train` on the `train` task
 (one environment step + one update per step) in each layout of its second processes (the
 collector's and the actor worker's, `--collector` and `--actor_gradients`), and the ratios;
-also the collector's cost per control step and a replay draw from a full 1M buffer. `--threads` (of agents.train)
-sets torch threads for every measurement; glibc's malloc keeps freed memory
-(`agents.malloc`) for all of them, as in training.
+also the collector's cost per control step and a replay draw from a full 1M buffer.
+stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
+better one is the baseline. `--threads` (of agents.train) sets torch threads for the rest;
+glibc's malloc keeps freed memory (`agents.malloc`) for all, as in training.
 """
 
 import csv
@@ -80,8 +81,9 @@ def replay_sample_ms(draws, capacity=1_000_000):
   return (time.perf_counter() - start) / draws * 1e3
 
 
-def stable_baselines3_rate(updates):
-  """Updates/s of stable-baselines3's SAC with the same sizes, or None when not installed."""
+def stable_baselines3_rate(updates, threads):
+  """Updates/s of stable-baselines3's SAC with the same sizes on `threads` torch threads, or
+  None when it is not installed."""
   try:
     import gymnasium as gym  # pylint: disable=g-import-not-at-top
     from stable_baselines3 import SAC as SB3SAC  # pylint: disable=g-import-not-at-top
@@ -101,10 +103,15 @@ def stable_baselines3_rate(updates):
   model = SB3SAC('MlpPolicy', Dummy(), batch_size=BATCH, ent_coef=0.2, buffer_size=10_000,
                  policy_kwargs={'net_arch': [HIDDEN, HIDDEN]}, device='cpu', verbose=0)
   model.learn(total_timesteps=BATCH + 200)  # fills the buffer and builds the optimisers
-  model.train(gradient_steps=20, batch_size=BATCH)
-  start = time.perf_counter()
-  model.train(gradient_steps=updates, batch_size=BATCH)
-  return updates / (time.perf_counter() - start)
+  before = torch.get_num_threads()
+  torch.set_num_threads(threads)
+  try:
+    model.train(gradient_steps=20, batch_size=BATCH)
+    start = time.perf_counter()
+    model.train(gradient_steps=updates, batch_size=BATCH)
+    return updates / (time.perf_counter() - start)
+  finally:
+    torch.set_num_threads(before)
 
 
 def end_to_end_rate(steps, collector, actor_gradients):
@@ -135,7 +142,8 @@ def main(argv):
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
   ours = this_agent_rate(_UPDATES.value, actor_worker=False)
   split = this_agent_rate(_UPDATES.value, actor_worker=True)
-  theirs = stable_baselines3_rate(_UPDATES.value)
+  # The actor worker uses both cores: stable-baselines3 gets them too, at its better count.
+  theirs = {threads: stable_baselines3_rate(_UPDATES.value, threads) for threads in (1, 2)}
   collector_ms = collector_step_ms(2000)
   sample_ms = replay_sample_ms(2000)
   layouts = {  # name: (--collector, --actor_gradients)
@@ -147,10 +155,13 @@ def main(argv):
   print(f'torch threads: {flags.FLAGS.threads}')
   print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
-  if theirs is None:
+  if theirs[1] is None:
     print('stable-baselines3 SAC:  not installed (pip install -e ".[bench]")')
   else:
-    print(f'stable-baselines3 SAC:  {theirs:8.1f} updates/s ({1e3 / theirs:.2f} ms/update)')
+    for threads, rate in theirs.items():
+      print(f'stable-baselines3 SAC:  {rate:8.1f} updates/s ({1e3 / rate:.2f} ms/update) with '
+            f'{threads} torch thread{"s" if threads > 1 else ""}')
+    theirs = max(theirs.values())
     print(f'ratio this / sb3:       {ours / theirs:8.2f} inline, {split / theirs:.2f} with the '
           'actor worker')
   print(f'collector step:         {collector_ms:8.3f} ms (actor actions and f_sym)')

@@ -9,7 +9,9 @@ Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser book
 twice the arithmetic. So `update` writes the backward pass out by hand (it is a few matrix
 products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam (torch's
 fused kernel) and the Polyak average on it in a few calls. `tests/test_sac.py` checks each
-gradient against autograd on the same batch and noise.
+gradient against autograd on the same batch and noise. An update has three parts: the TD target,
+the critics' gradients from it, and the actor's; `start_update` / `finish_update` let the first
+and last run in an `agents.actor_worker` process while the caller steps the environment.
 """
 
 import dataclasses
@@ -295,8 +297,8 @@ class SAC:
 
   @torch.no_grad()
   def td_target(self, reward, next_obs, discount, next_noise, alpha):
-    """y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')), a' = tanh(μ(s') + σ(s')·next_noise),
-    from the target critics; (B,)."""
+    """The TD target y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')) from the target
+    critics, with a' = tanh(μ(s') + σ(s')·next_noise); (B,)."""
     *_, next_action, next_log_prob = self._policy(next_obs, next_noise)
     next_q = self.critic_target(next_obs, next_action).min(0).values
     return reward + self.config.gamma * discount * (next_q - alpha * next_log_prob)

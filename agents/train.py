@@ -79,7 +79,8 @@ flags.DEFINE_enum('actor_gradients', 'process', ['process', 'inline'],
                   'either way. On 2 cores, use one second process, not both (BUILD_NOTES).')
 
 EVAL_COMMANDS = (0.0, 1.0, 2.5)
-SPEED_ONLY = {'collector', 'actor_gradients'}  # flags that may change on --resume: they change no result
+# Flags that may change on --resume: they change no result.
+SPEED_ONLY = {'collector', 'actor_gradients'}
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
