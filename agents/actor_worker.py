@@ -6,7 +6,9 @@ gradients at the same parameters, so they are independent. With
 the worker, which computes the TD target (`SAC.td_target`) and then the actor's gradients
 (`SAC.actor_gradients`), on one copy of the parameters and gradients in shared memory. Here,
 the trainer steps the environment meanwhile, and `SAC.finish_update` computes the critics'
-gradients from the target as soon as it is in. The arithmetic is the one of the inline update
+gradients from the target as soon as it is in. If the worker has not begun the target when
+`finish_update` asks for it (a caller with nothing to do between), `finish_update` computes it
+and the worker goes straight to the actor; whoever takes a job's `claim` semaphore first does. The arithmetic is the one of the inline update
 (`tests/test_actor_worker.py` compares them bit for bit); it only runs on two cores at once.
 
 Hand-offs are POSIX semaphores, tried in a spin before blocking: a try is ~1 µs, where a pipe's
@@ -50,11 +52,12 @@ class ActorWorker:
     self._inputs = torch.zeros(3, dtype=torch.float64).share_memory_()  # rows, α, ω_s
     self._status = torch.zeros(1, dtype=torch.int64).share_memory_()
     context = torch.multiprocessing.get_context('spawn')
-    # `go` starts a job; `done` is released twice per job: the target is in, the actor's too.
-    self._go, self._done = context.Semaphore(0), context.Semaphore(0)
+    # `go` starts a job; `claim` is the right to compute its target; `done` is released when
+    # the worker's target is in and when the actor's gradients are.
+    self._go, self._claim, self._done = (context.Semaphore(0) for _ in range(3))
     self._errors, child = context.Pipe(duplex=False)
     self._process = context.Process(target=_serve, daemon=True, args=(
-        self._go, self._done, child, agent.params.data, agent.params.grad,
+        self._go, self._claim, self._done, child, agent.params.data, agent.params.grad,
         agent.target_params.data, self._buffers,
         self._inputs, self._status, obs_size, action_size, agent.config, agent.mirror,
         os.getpid()))
@@ -63,6 +66,7 @@ class ActorWorker:
     self._rows = 0         # of the job in flight; 0 when none
     self._target = None    # its target, once taken
     self._failure = None   # the worker's traceback, once it failed
+    self._take()           # the worker is ready
 
   def start(self, obs, noise, reward, next_obs, discount, next_noise, alpha,
             symmetry_loss_weight):
@@ -82,20 +86,26 @@ class ActorWorker:
       self._buffers[name][:rows] = value
     self._inputs.copy_(torch.tensor([rows, alpha, symmetry_loss_weight], dtype=torch.float64))
     self._rows = rows
+    self._claim.release()
     self._go.release()
 
-  def target(self):
-    """The TD target (rows,) of the job in flight, once it is in."""
+  def target(self, compute_here):
+    """The TD target (rows,) of the job in flight: the worker's once it is in, or
+    `compute_here()` if the worker has not begun it."""
     if not self._rows:
       raise RuntimeError('target() without a start()')
     if self._target is None:
-      self._take()
-      self._target = self._buffers['target'][:self._rows].clone()
+      if self._claim.acquire(False):
+        self._target = compute_here()
+      else:
+        self._take()
+        self._target = self._buffers['target'][:self._rows].clone()
     return self._target
 
   def result(self):
     """(actor loss, log π(ã|s)) of the job in flight, once the actor's gradients are in."""
-    self.target()
+    if self._target is None:
+      raise RuntimeError('result() before target()')
     self._take()
     rows, self._rows, self._target = self._rows, 0, None
     return self._buffers['actor_loss'][0].clone(), self._buffers['log_prob'][:rows].clone()
@@ -129,14 +139,21 @@ def _wait(semaphore, alive, died_message):
     os.sched_yield()  # lets a process that shares this core (a collector) run
 
 
-def _serve(go, done, errors, data, grad, target_data, buffers, inputs, status, obs_size,
+def _serve(go, claim, done, errors, data, grad, target_data, buffers, inputs, status, obs_size,
            action_size, config, mirror, parent):
   """The worker process: one job per release of `go`, until a job of zero rows."""
   torch.set_num_threads(1)
   malloc.keep_freed_memory()
-  agent = SAC(obs_size, action_size, config, mirror)
-  agent.params.adopt(data, grad)
-  agent.target_params.adopt(target_data, agent.target_params.grad)
+  try:
+    agent = SAC(obs_size, action_size, config, mirror)
+    agent.params.adopt(data, grad)
+    agent.target_params.adopt(target_data, agent.target_params.grad)
+  except Exception:  # pylint: disable=broad-except
+    errors.send(traceback.format_exc())
+    status[0] = _FAILED
+    done.release()
+    return
+  done.release()  # ready
   while True:
     try:
       _wait(go, lambda: os.getppid() == parent, 'the trainer died')
@@ -147,12 +164,13 @@ def _serve(go, done, errors, data, grad, target_data, buffers, inputs, status, o
     if not rows:
       return
     part = {name: value[:rows] for name, value in buffers.items()}
-    released = 0
+    releases, released = (2, 0) if claim.acquire(False) else (1, 0)
     try:
-      part['target'][:] = agent.td_target(part['reward'], part['next_obs'], part['discount'],
-                                          part['next_noise'], alpha)
-      done.release()
-      released += 1
+      if releases == 2:
+        part['target'][:] = agent.td_target(part['reward'], part['next_obs'],
+                                            part['discount'], part['next_noise'], alpha)
+        done.release()
+        released += 1
       agent.symmetry_loss_weight = symmetry_loss_weight
       loss, log_prob = agent.actor_gradients(part['obs'], part['noise'], alpha)
       buffers['actor_loss'][0] = loss
@@ -160,7 +178,7 @@ def _serve(go, done, errors, data, grad, target_data, buffers, inputs, status, o
     except Exception:  # pylint: disable=broad-except
       errors.send(traceback.format_exc())
       status[0] = _FAILED
-      for _ in range(2 - released):
+      for _ in range(releases - released):
         done.release()
       return
     done.release()

@@ -409,7 +409,8 @@ class SAC:
       target = self.td_target(reward, next_obs, discount, next_noise, alpha)
       actor_loss, log_prob = self.actor_gradients(obs, noise, alpha)
     else:
-      target = self.actor_worker.target()
+      target = self.actor_worker.target(
+          lambda: self.td_target(reward, next_obs, discount, next_noise, alpha))
     critic_loss, q = self.critic_gradients(obs, action, target)
     if self.actor_worker is not None:
       actor_loss, log_prob = self.actor_worker.result()

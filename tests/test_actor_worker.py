@@ -1,5 +1,10 @@
 """The actor's half of the update in a second process gives the inline update's numbers."""
 
+import os
+import signal
+import threading
+import time
+
 import pytest
 import torch
 
@@ -7,31 +12,45 @@ from agents.actor_worker import ActorWorker
 from agents.sac import SAC, Config
 from test_sac import ACT, MIRROR, OBS, batch
 
-def trained(config, worker, updates=4):
-  """Parameters, α and the last update's numbers after `updates` updates from seed 0."""
+def trained(config, target_in=None, updates=4):
+  """Parameters, α and the last update's numbers after `updates` updates from seed 0: inline
+  (`target_in` None), or with a worker and the TD target computed in the 'worker' or 'here'.
+  Also how many targets were computed here."""
   torch.manual_seed(0)
   agent = SAC(OBS, ACT, config, mirror=MIRROR)
-  if worker:
+  here = []
+  td_target = agent.td_target
+  agent.td_target = lambda *args: here.append(1) or td_target(*args)
+  if target_in:
     agent.actor_worker = ActorWorker(agent)
+    pid = agent.actor_worker._process.pid  # pylint: disable=protected-access
   try:
     torch.manual_seed(1)
     for i in range(updates):
-      metrics = agent.update(*batch(seed=i))
+      if target_in == 'here':  # the worker is held until this side has claimed the target
+        os.kill(pid, signal.SIGSTOP)
+        threading.Timer(0.2, os.kill, (pid, signal.SIGCONT)).start()
+      agent.start_update(*batch(seed=i))
+      if target_in == 'worker':
+        time.sleep(0.05)  # the worker claims the target meanwhile
+      metrics = agent.finish_update()
   finally:
-    if worker:
+    if target_in:
       agent.actor_worker.close()
-  return agent.params.data.clone(), agent.log_alpha.clone(), metrics
+  return agent.params.data.clone(), agent.log_alpha.clone(), metrics, len(here)
 
 
+@pytest.mark.parametrize('target_in', ['worker', 'here'])
 @pytest.mark.parametrize('config', [
     Config(batch_size=32),
     Config(batch_size=32, autotune=True, symmetry_loss_weight=0.15)], ids=['plain', 'tuned_mirror'])
-def test_updates_with_a_worker_equal_inline_updates_bit_for_bit(config):
-  inline, split = trained(config, worker=False), trained(config, worker=True)
+def test_updates_with_a_worker_equal_inline_updates_bit_for_bit(config, target_in):
+  inline, split = trained(config), trained(config, target_in)
   assert torch.equal(inline[0], split[0])
   assert torch.equal(inline[1], split[1])
   for key, value in inline[2].items():
     assert torch.equal(value, split[2][key]), key
+  assert split[3] == (4 if target_in == 'here' else 0)
 
 
 @pytest.fixture
@@ -61,7 +80,7 @@ def test_a_dead_worker_is_reported(agent_with_worker):
 def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker):
   worker = agent_with_worker.actor_worker
   with pytest.raises(RuntimeError, match='without a start'):
-    worker.result()
+    worker.target(lambda: None)
   obs, _, reward, next_obs, discount = batch()
   noise = torch.zeros(32, ACT)
   with pytest.raises(ValueError, match='batch 32'):
@@ -72,7 +91,9 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
   worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
   with pytest.raises(RuntimeError, match='in flight'):
     worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
-  assert worker.target().shape == (32,)
+  with pytest.raises(RuntimeError, match='before target'):
+    worker.result()
+  assert worker.target(lambda: torch.zeros(32)).shape == (32,)
   loss, log_prob = worker.result()
   assert torch.isfinite(loss) and log_prob.shape == (32,)
   with pytest.raises(RuntimeError, match='finish_update\\(\\) without'):
@@ -80,6 +101,13 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
   agent_with_worker.start_update(*batch())
   with pytest.raises(RuntimeError, match='in flight'):
     agent_with_worker.start_update(*batch())
+
+
+def test_a_worker_that_cannot_start_raises_its_error_here():
+  agent = SAC(OBS, ACT, Config(batch_size=32))
+  agent.obs_size = 15  # the worker's networks would not match the shared parameters
+  with pytest.raises(RuntimeError, match='(?s)actor worker failed.*ValueError: [0-9]+ values for [0-9]+ parameters'):
+    ActorWorker(agent)
 
 
 def test_close_ends_the_process():
