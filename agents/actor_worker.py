@@ -4,16 +4,17 @@ SAC's simultaneous update (Haarnoja et al., 2018, Alg. 1) takes the critics' and
 gradients at the same parameters, so they are independent. With
 `agent.actor_worker = ActorWorker(agent)`, `SAC.start_update` hands the batch and its noise to
 the worker, which computes the TD target (`SAC.td_target`) and then the actor's gradients
-(`SAC.actor_gradients`), on one copy of the parameters and gradients in shared memory. Here,
-the trainer steps the environment meanwhile, and `SAC.finish_update` computes the critics'
-gradients from the target as soon as it is in. If the worker has not begun the target when
-`finish_update` asks for it (a caller with nothing to do between), `finish_update` computes it
-and the worker goes straight to the actor; whoever takes a job's `claim` semaphore first does. The arithmetic is the one of the inline update
-(`tests/test_actor_worker.py` compares them bit for bit); it only runs on two cores at once.
+(`SAC.actor_gradients`), on one copy of the parameters and gradients in shared memory. The
+caller (`agents.train`) steps the environment meanwhile, and `SAC.finish_update` computes the
+critics' gradients from the target as soon as it is in. If the worker has not begun the
+target when `finish_update` asks for it (a caller with nothing to do in between), the caller
+computes it and the worker goes straight to the actor: a job's `claim` semaphore goes to
+whichever side tries first. The numbers are those of the one-process update, bit for bit
+(`tests/test_actor_worker.py`); the work is only spread over two cores.
 
 Hand-offs are POSIX semaphores, tried in a spin before blocking: a try is ~1 µs, where a pipe's
-round trip costs ~76 µs on these machines (BUILD_NOTES, session 4). A worker that has waited
-`SPIN_S` blocks, so it sleeps while the trainer evaluates or writes a checkpoint.
+round trip costs ~76 µs on these machines (BUILD_NOTES, session 4). A side that has waited
+`SPIN_S` blocks, so the worker sleeps while the trainer evaluates or writes a checkpoint.
 """
 
 import os
@@ -28,7 +29,7 @@ from agents.sac import SAC
 
 SPIN_S = 2e-3          # how long a waiting side spins before it blocks, s
 POLL_S = 0.1           # a blocked side checks that the other one lives this often, s
-_FAILED = 1            # the worker's status after a failed job (0 before)
+_FAILED = 1            # the worker's status once a job or its start-up failed (0 before)
 
 
 class ActorWorker:
@@ -60,7 +61,7 @@ class ActorWorker:
         self._go, self._claim, self._done, child, agent.params.data, agent.params.grad,
         agent.target_params.data, self._buffers,
         self._inputs, self._status, obs_size, action_size, agent.config, agent.mirror,
-        os.getpid()))
+        torch.get_num_threads(), os.getpid()))
     self._process.start()
     child.close()
     self._rows = 0         # of the job in flight; 0 when none
@@ -71,7 +72,7 @@ class ActorWorker:
   def start(self, obs, noise, reward, next_obs, discount, next_noise, alpha,
             symmetry_loss_weight):
     """Starts `td_target(reward, next_obs, discount, next_noise, alpha)`, then
-    `actor_gradients(obs, noise, alpha)` with ω_s = `symmetry_loss_weight`, there."""
+    `actor_gradients(obs, noise, alpha, symmetry_loss_weight)`, there."""
     if self._failure is not None:
       raise RuntimeError(self._failure)
     if self._rows:
@@ -79,7 +80,7 @@ class ActorWorker:
     rows, capacity = len(obs), len(self._buffers['obs'])
     inputs = dict(obs=obs, noise=noise, reward=reward, next_obs=next_obs, discount=discount,
                   next_noise=next_noise)
-    if rows > capacity or any(len(value) != rows for value in inputs.values()):
+    if not 0 < rows <= capacity or any(len(value) != rows for value in inputs.values()):
       raise ValueError(f'rows {[len(v) for v in inputs.values()]} for a worker of batch '
                        f'{capacity}')
     for name, value in inputs.items():
@@ -110,7 +111,18 @@ class ActorWorker:
     rows, self._rows, self._target = self._rows, 0, None
     return self._buffers['actor_loss'][0].clone(), self._buffers['log_prob'][:rows].clone()
 
+  def abandon(self):
+    """Waits out the job in flight, if any, and drops it: for a caller whose own part failed."""
+    if not self._rows:
+      return
+    # The worker releases `done` twice when it computes the target, once when it does not.
+    releases = 1 if self._target is not None or self._claim.acquire(False) else 2
+    self._rows, self._target = 0, None
+    for _ in range(releases):
+      self._take()
+
   def close(self):
+    """Ends the process (a job in flight is dropped)."""
     if self._process.is_alive():
       self._inputs[0] = 0  # zero rows: stop
       self._go.release()
@@ -120,10 +132,17 @@ class ActorWorker:
     self._errors.close()
 
   def _take(self):
-    _wait(self._done, self._process.is_alive, 'the actor worker died')
-    if int(self._status) == _FAILED:
+    """Takes one release of `done`; raises, and stays failed, if the worker failed or died."""
+    if self._failure is None:
+      try:
+        _wait(self._done, self._process.is_alive, 'the actor worker died')
+      except RuntimeError as e:
+        self._failure = str(e)
+      else:
+        if int(self._status) == _FAILED:
+          self._failure = f'the actor worker failed:\n{self._errors.recv()}'
+    if self._failure is not None:
       self._rows, self._target = 0, None
-      self._failure = f'the actor worker failed:\n{self._errors.recv()}'
       raise RuntimeError(self._failure)
 
 
@@ -140,18 +159,19 @@ def _wait(semaphore, alive, died_message):
 
 
 def _serve(go, claim, done, errors, data, grad, target_data, buffers, inputs, status, obs_size,
-           action_size, config, mirror, parent):
-  """The worker process: one job per release of `go`, until a job of zero rows."""
-  torch.set_num_threads(1)
+           action_size, config, mirror, threads, parent):
+  """The worker process: one job per release of `go`, until a job of zero rows. A failure is
+  reported by `status`, then `done`, then its traceback on `errors` (which may block)."""
+  torch.set_num_threads(threads)  # as the trainer's, for the same matrix products
   malloc.keep_freed_memory()
   try:
     agent = SAC(obs_size, action_size, config, mirror)
     agent.params.adopt(data, grad)
     agent.target_params.adopt(target_data, agent.target_params.grad)
   except Exception:  # pylint: disable=broad-except
-    errors.send(traceback.format_exc())
     status[0] = _FAILED
     done.release()
+    errors.send(traceback.format_exc())
     return
   done.release()  # ready
   while True:
@@ -171,14 +191,14 @@ def _serve(go, claim, done, errors, data, grad, target_data, buffers, inputs, st
                                             part['discount'], part['next_noise'], alpha)
         done.release()
         released += 1
-      agent.symmetry_loss_weight = symmetry_loss_weight
-      loss, log_prob = agent.actor_gradients(part['obs'], part['noise'], alpha)
+      loss, log_prob = agent.actor_gradients(part['obs'], part['noise'], alpha,
+                                             symmetry_loss_weight)
       buffers['actor_loss'][0] = loss
       part['log_prob'][:] = log_prob
     except Exception:  # pylint: disable=broad-except
-      errors.send(traceback.format_exc())
       status[0] = _FAILED
       for _ in range(releases - released):
         done.release()
+      errors.send(traceback.format_exc())
       return
     done.release()

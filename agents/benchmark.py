@@ -35,11 +35,21 @@ OBS, ACT, HIDDEN, BATCH = 14, 2, 100, 256
 
 
 def this_agent_rate(updates, actor_worker):
-  """Updates/s of `agents.sac.SAC` on random batches, with the actor's half in an
-  `ActorWorker` process when `actor_worker`."""
+  """Updates/s of `agents.sac.SAC` on random batches, with an `ActorWorker` process when
+  `actor_worker`. Back-to-back updates leave nothing to overlap, so this side mostly claims
+  the TD target and the worker computes the actor's gradients only."""
   agent = SAC(OBS, ACT)
   if actor_worker:
     agent.actor_worker = ActorWorker(agent)
+  try:
+    return _updates_per_s(agent, updates)
+  finally:
+    if actor_worker:
+      agent.actor_worker.close()
+
+
+def _updates_per_s(agent, updates):
+  """Updates/s of `agent` on one fixed random batch, after 20 to warm up."""
   g = torch.Generator().manual_seed(0)
   data = (torch.randn(BATCH, OBS, generator=g), torch.rand(BATCH, ACT, generator=g) * 2 - 1,
           torch.randn(BATCH, generator=g), torch.randn(BATCH, OBS, generator=g),
@@ -49,10 +59,7 @@ def this_agent_rate(updates, actor_worker):
   start = time.perf_counter()
   for _ in range(updates):
     agent.update(*data)
-  rate = updates / (time.perf_counter() - start)
-  if actor_worker:
-    agent.actor_worker.close()
-  return rate
+  return updates / (time.perf_counter() - start)
 
 
 def collector_step_ms(steps):

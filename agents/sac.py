@@ -316,15 +316,15 @@ class SAC:
     return (error**2).sum() / batch, q
 
   @torch.no_grad()
-  def actor_gradients(self, obs, noise, alpha):
+  def actor_gradients(self, obs, noise, alpha, symmetry_loss_weight):
     """Fills the actor's part of `self.params.grad` with d(actor loss)/dθ_π.
 
     Actor loss: mean(α log π(ã|s) − min_k Q_k(s, ã)), ã = tanh(μ(s) + σ(s)·noise), through
-    critics held fixed, plus ω_s times the mean mirror deviation when `symmetry_loss_weight` is
-    set. Returns (actor loss, log π(ã|s) (B,)).
+    critics held fixed, plus ω_s = `symmetry_loss_weight` times the mean mirror deviation
+    (left out at 0). Returns (actor loss, log π(ã|s) (B,)).
     """
     batch = len(obs)
-    symmetric = bool(self.symmetry_loss_weight)
+    symmetric = bool(symmetry_loss_weight)
     rows = torch.cat([obs, obs[:, self.mirror[0]]]) if symmetric else obs
     x, mean, raw_log_std, log_std, std, a_pi, log_prob_pi = self._policy(rows, noise)
     acts = self.critic.activations(torch.cat([obs, a_pi], dim=-1))
@@ -343,8 +343,8 @@ class SAC:
       det = torch.tanh(mean)
       here, there = det[:batch], det[batch:]
       deviation = here - there[:, self.mirror[1]]
-      actor_loss = actor_loss + self.symmetry_loss_weight * (deviation**2).sum(-1).mean()
-      g = 2 * self.symmetry_loss_weight / batch * deviation
+      actor_loss = actor_loss + symmetry_loss_weight * (deviation**2).sum(-1).mean()
+      g = 2 * symmetry_loss_weight / batch * deviation
       grad_det = torch.cat([g, -g[:, torch.argsort(self.mirror[1])]])
       # Ψ_o(s) rows get no gradient from the SAC loss, only from the mirror term.
       grad_mean = torch.cat([grad_mean, torch.zeros_like(grad_mean)]) + grad_det * (1 - det**2)
@@ -367,14 +367,13 @@ class SAC:
     then the actor's gradients. What the caller does before `finish_update` overlaps that."""
     if self._pending is not None:
       raise RuntimeError('start_update() while an update is in flight')
-    batch = len(obs)
-    n_policy = batch * (2 if self.symmetry_loss_weight else 1)  # rows [s; Ψ_o(s) when used]
+    batch, omega_s = len(obs), self.symmetry_loss_weight
+    n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
     noise = torch.randn(n_policy + batch, self.action_size)
     noise, next_noise, alpha = noise[:batch], noise[n_policy:], float(self.alpha)
     if self.actor_worker is not None:
-      self.actor_worker.start(obs, noise, reward, next_obs, discount, next_noise, alpha,
-                              self.symmetry_loss_weight)
-    self._pending = (obs, action, reward, next_obs, discount, noise, next_noise, alpha)
+      self.actor_worker.start(obs, noise, reward, next_obs, discount, next_noise, alpha, omega_s)
+    self._pending = (obs, action, reward, next_obs, discount, noise, next_noise, alpha, omega_s)
 
   @torch.no_grad()
   def finish_update(self):
@@ -403,17 +402,21 @@ class SAC:
     """Both losses at the same θ: the simultaneous update of Haarnoja et al. (2018, Alg. 1)."""
     if self._pending is None:
       raise RuntimeError('finish_update() without a start_update()')
-    obs, action, reward, next_obs, discount, noise, next_noise, alpha = self._pending
+    obs, action, reward, next_obs, discount, noise, next_noise, alpha, omega_s = self._pending
     self._pending = None
-    if self.actor_worker is None:
+    worker = self.actor_worker
+    if worker is None:
       target = self.td_target(reward, next_obs, discount, next_noise, alpha)
-      actor_loss, log_prob = self.actor_gradients(obs, noise, alpha)
-    else:
-      target = self.actor_worker.target(
-          lambda: self.td_target(reward, next_obs, discount, next_noise, alpha))
-    critic_loss, q = self.critic_gradients(obs, action, target)
-    if self.actor_worker is not None:
-      actor_loss, log_prob = self.actor_worker.result()
+      actor_loss, log_prob = self.actor_gradients(obs, noise, alpha, omega_s)
+      critic_loss, q = self.critic_gradients(obs, action, target)
+      return critic_loss, actor_loss, q, log_prob
+    try:
+      target = worker.target(lambda: self.td_target(reward, next_obs, discount, next_noise, alpha))
+      critic_loss, q = self.critic_gradients(obs, action, target)
+    except BaseException:
+      worker.abandon()  # so that the next update starts afresh
+      raise
+    actor_loss, log_prob = worker.result()
     return critic_loss, actor_loss, q, log_prob
 
   def state_dict(self):

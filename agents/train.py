@@ -229,8 +229,6 @@ def train(flag_values):
         'torch_rng': torch.get_rng_state(), **collector.state()})
     policy.save(os.path.join(workdir, 'policy.safetensors'), agent.actor, run_config)
 
-  if flag_values.actor_gradients == 'process':
-    agent.actor_worker = ActorWorker(agent)
   make_collector = CollectorProcess if flag_values.collector == 'process' else Collector
   collector = make_collector(task_kwargs(flag_values), flag_values.seed, flag_values.hidden,
                              symmetry_reward=flag_values.symmetry == 'reward')
@@ -247,6 +245,8 @@ def train(flag_values):
             f'return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}')
 
   try:
+    if flag_values.actor_gradients == 'process':
+      agent.actor_worker = ActorWorker(agent)
     if resuming:
       collector.load_state(state)
     # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
@@ -320,10 +320,12 @@ def train(flag_values):
     if step - last_checkpoint > 0:
       save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
   finally:
-    collector.close()
-    if agent.actor_worker is not None:
-      agent.actor_worker.close()
-      agent.actor_worker = None
+    try:
+      collector.close()
+    finally:
+      if agent.actor_worker is not None:
+        agent.actor_worker.close()
+        agent.actor_worker = None
     progress.close()
     if writer is not None:
       writer.close()

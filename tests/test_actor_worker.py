@@ -12,6 +12,7 @@ from agents.actor_worker import ActorWorker
 from agents.sac import SAC, Config
 from test_sac import ACT, MIRROR, OBS, batch
 
+
 def trained(config, target_in=None, updates=4):
   """Parameters, α and the last update's numbers after `updates` updates from seed 0: inline
   (`target_in` None), or with a worker and the TD target computed in the 'worker' or 'here'.
@@ -31,8 +32,11 @@ def trained(config, target_in=None, updates=4):
         os.kill(pid, signal.SIGSTOP)
         threading.Timer(0.2, os.kill, (pid, signal.SIGCONT)).start()
       agent.start_update(*batch(seed=i))
-      if target_in == 'worker':
-        time.sleep(0.05)  # the worker claims the target meanwhile
+      if target_in == 'worker':  # the worker claims the target meanwhile
+        claim = agent.actor_worker._claim  # pylint: disable=protected-access
+        deadline = time.time() + 30
+        while claim.get_value() and time.time() < deadline:
+          time.sleep(0.001)
       metrics = agent.finish_update()
   finally:
     if target_in:
@@ -43,7 +47,8 @@ def trained(config, target_in=None, updates=4):
 @pytest.mark.parametrize('target_in', ['worker', 'here'])
 @pytest.mark.parametrize('config', [
     Config(batch_size=32),
-    Config(batch_size=32, autotune=True, symmetry_loss_weight=0.15)], ids=['plain', 'tuned_mirror'])
+    Config(batch_size=32, autotune=True, symmetry_loss_weight=0.15),
+], ids=['plain', 'tuned_mirror'])
 def test_updates_with_a_worker_equal_inline_updates_bit_for_bit(config, target_in):
   inline, split = trained(config), trained(config, target_in)
   assert torch.equal(inline[0], split[0])
@@ -75,6 +80,16 @@ def test_a_dead_worker_is_reported(agent_with_worker):
   agent_with_worker.actor_worker._process.join()  # pylint: disable=protected-access
   with pytest.raises(RuntimeError, match='actor worker died'):
     agent_with_worker.update(*batch())
+  with pytest.raises(RuntimeError, match='actor worker died'):  # and says so again
+    agent_with_worker.update(*batch())
+
+
+def test_a_failure_here_leaves_the_worker_ready_for_the_next_update(agent_with_worker):
+  obs, action, reward, next_obs, discount = batch()
+  with pytest.raises(RuntimeError):  # actions of the wrong width fail in the critics, here
+    agent_with_worker.update(obs, torch.zeros(32, ACT + 1), reward, next_obs, discount)
+  metrics = agent_with_worker.update(obs, action, reward, next_obs, discount)
+  assert all(torch.isfinite(value) for value in metrics.values())
 
 
 def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker):
@@ -88,6 +103,9 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
                  0.2, 0.0)
   with pytest.raises(ValueError, match='batch 32'):
     worker.start(obs, noise, reward[:31], next_obs, discount, noise, 0.2, 0.0)
+  with pytest.raises(ValueError, match='batch 32'):
+    worker.start(*(value[:0] for value in (obs, noise, reward, next_obs, discount, noise)),
+                 0.2, 0.0)
   worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
   with pytest.raises(RuntimeError, match='in flight'):
     worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
@@ -106,7 +124,8 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
 def test_a_worker_that_cannot_start_raises_its_error_here():
   agent = SAC(OBS, ACT, Config(batch_size=32))
   agent.obs_size = 15  # the worker's networks would not match the shared parameters
-  with pytest.raises(RuntimeError, match='(?s)actor worker failed.*ValueError: [0-9]+ values for [0-9]+ parameters'):
+  with pytest.raises(RuntimeError,
+                     match='(?s)actor worker failed.*ValueError: [0-9]+ values for [0-9]+ param'):
     ActorWorker(agent)
 
 
