@@ -73,6 +73,10 @@ def test_resume_refuses_changed_flags_and_stale_workdirs(tmp_path):
   with pytest.raises(ValueError, match='--resume'):
     run_in_process(tmp_path, total_steps=300)          # would overwrite the earlier run's logs
   assert checkpoint.load(str(tmp_path / 'checkpoint.pt'))['step'] == 200
+  # The process layout is speed-only: it may change on --resume.
+  run_in_process(tmp_path, total_steps=300, resume=True, collector='process',
+                 actor_gradients='inline')
+  assert checkpoint.load(str(tmp_path / 'checkpoint.pt'))['step'] == 300
 
 
 def test_resume_refills_a_missing_or_mismatched_replay(tmp_path, caplog):
