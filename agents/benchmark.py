@@ -88,9 +88,9 @@ def replay_sample_ms(draws, capacity=1_000_000):
   return (time.perf_counter() - start) / draws * 1e3
 
 
-def stable_baselines3_rate(updates, threads):
-  """Updates/s of stable-baselines3's SAC with the same sizes on `threads` torch threads, or
-  None when it is not installed."""
+def stable_baselines3_rates(updates, thread_counts):
+  """{threads: updates/s} of one stable-baselines3 SAC with the same sizes, at each of
+  `thread_counts` torch threads in turn, or None when it is not installed."""
   try:
     import gymnasium as gym  # pylint: disable=g-import-not-at-top
     from stable_baselines3 import SAC as SB3SAC  # pylint: disable=g-import-not-at-top
@@ -111,14 +111,17 @@ def stable_baselines3_rate(updates, threads):
                  policy_kwargs={'net_arch': [HIDDEN, HIDDEN]}, device='cpu', verbose=0)
   model.learn(total_timesteps=BATCH + 200)  # fills the buffer and builds the optimisers
   before = torch.get_num_threads()
-  torch.set_num_threads(threads)
+  rates = {}
   try:
-    model.train(gradient_steps=20, batch_size=BATCH)
-    start = time.perf_counter()
-    model.train(gradient_steps=updates, batch_size=BATCH)
-    return updates / (time.perf_counter() - start)
+    for threads in thread_counts:
+      torch.set_num_threads(threads)
+      model.train(gradient_steps=20, batch_size=BATCH)
+      start = time.perf_counter()
+      model.train(gradient_steps=updates, batch_size=BATCH)
+      rates[threads] = updates / (time.perf_counter() - start)
   finally:
     torch.set_num_threads(before)
+  return rates
 
 
 def end_to_end_rate(steps, collector, actor_gradients):
@@ -150,7 +153,7 @@ def main(argv):
   ours = this_agent_rate(_UPDATES.value, actor_worker=False)
   split = this_agent_rate(_UPDATES.value, actor_worker=True)
   # The actor worker uses both cores: stable-baselines3 gets them too, at its better count.
-  theirs = {threads: stable_baselines3_rate(_UPDATES.value, threads) for threads in (1, 2)}
+  theirs = stable_baselines3_rates(_UPDATES.value, (1, 2))
   collector_ms = collector_step_ms(2000)
   sample_ms = replay_sample_ms(2000)
   layouts = {  # name: (--collector, --actor_gradients)
@@ -162,14 +165,14 @@ def main(argv):
   print(f'torch threads: {flags.FLAGS.threads}')
   print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
-  if theirs[1] is None:
+  if theirs is None:
     print('stable-baselines3 SAC:  not installed (pip install -e ".[bench]")')
   else:
     for threads, rate in theirs.items():
       print(f'stable-baselines3 SAC:  {rate:8.1f} updates/s ({1e3 / rate:.2f} ms/update) with '
             f'{threads} torch thread{"s" if threads > 1 else ""}')
-    theirs = max(theirs.values())
-    print(f'ratio this / sb3:       {ours / theirs:8.2f} inline, {split / theirs:.2f} with the '
+    best = max(theirs.values())
+    print(f'ratio this / sb3:       {ours / best:8.2f} inline, {split / best:.2f} with the '
           'actor worker')
   print(f'collector step:         {collector_ms:8.3f} ms (actor actions and f_sym)')
   print(f'replay draw of {BATCH}:     {sample_ms:8.3f} ms (from a full 1M replay)')
@@ -178,6 +181,7 @@ def main(argv):
           f'(10M steps in {1e7 / steps / 3600:.1f} h)')
   for name in ('all inline', 'collector process'):
     print(f'ratio actor worker / {name + ":":18s} {rates["actor worker"] / rates[name]:.2f}')
+
 
 if __name__ == '__main__':
   app.run(main)
