@@ -184,7 +184,8 @@ def _serve(go, claim, done, errors, data, grad, target_data, buffers, inputs, st
     if not rows:
       return
     part = {name: value[:rows] for name, value in buffers.items()}
-    releases, released = (2, 0) if claim.acquire(False) else (1, 0)
+    releases = 2 if claim.acquire(False) else 1  # the target is this side's when claimed
+    released = 0
     try:
       if releases == 2:
         part['target'][:] = agent.td_target(part['reward'], part['next_obs'],
