@@ -45,12 +45,12 @@ class ActorWorker:
     agent.params.grad.share_memory_()
     agent.target_params.data.share_memory_()
     batch, obs_size, action_size = agent.config.batch_size, agent.obs_size, agent.action_size
+    # A job's inputs are the columns of one tensor, written by one `cat` (one copy, not six).
+    self._job = torch.zeros(batch, sum(_widths(obs_size, action_size))).share_memory_()
     self._buffers = {name: torch.zeros(shape).share_memory_() for name, shape in (
-        ('obs', (batch, obs_size)), ('noise', (batch, action_size)), ('reward', (batch,)),
-        ('next_obs', (batch, obs_size)), ('discount', (batch,)),
-        ('next_noise', (batch, action_size)), ('target', (batch,)), ('actor_loss', (1,)),
-        ('log_prob', (batch,)))}
+        ('target', (batch,)), ('actor_loss', (1,)), ('log_prob', (batch,)))}
     self._inputs = torch.zeros(3, dtype=torch.float64).share_memory_()  # rows, α, ω_s
+    self._inputs_view = self._inputs.numpy()
     self._status = torch.zeros(1, dtype=torch.int64).share_memory_()
     context = torch.multiprocessing.get_context('spawn')
     # `go` starts a job; `claim` is the right to compute its target; `done` is released when
@@ -59,7 +59,7 @@ class ActorWorker:
     self._errors, child = context.Pipe(duplex=False)
     self._process = context.Process(target=_serve, daemon=True, args=(
         self._go, self._claim, self._done, child, agent.params.data, agent.params.grad,
-        agent.target_params.data, self._buffers,
+        agent.target_params.data, self._job, self._buffers,
         self._inputs, self._status, obs_size, action_size, agent.config, agent.mirror,
         torch.get_num_threads(), os.getpid()))
     self._process.start()
@@ -77,15 +77,12 @@ class ActorWorker:
       raise RuntimeError(self._failure)
     if self._rows:
       raise RuntimeError('start() while a job is in flight')
-    rows, capacity = len(obs), len(self._buffers['obs'])
-    inputs = dict(obs=obs, noise=noise, reward=reward, next_obs=next_obs, discount=discount,
-                  next_noise=next_noise)
-    if not 0 < rows <= capacity or any(len(value) != rows for value in inputs.values()):
-      raise ValueError(f'rows {[len(v) for v in inputs.values()]} for a worker of batch '
-                       f'{capacity}')
-    for name, value in inputs.items():
-      self._buffers[name][:rows] = value
-    self._inputs.copy_(torch.tensor([rows, alpha, symmetry_loss_weight], dtype=torch.float64))
+    rows, capacity = len(obs), len(self._job)
+    inputs = (obs, noise, reward[:, None], next_obs, discount[:, None], next_noise)  # _FIELDS
+    if not 0 < rows <= capacity or any(len(value) != rows for value in inputs):
+      raise ValueError(f'rows {[len(v) for v in inputs]} for a worker of batch {capacity}')
+    torch.cat(inputs, dim=1, out=self._job[:rows])
+    self._inputs_view[:] = rows, alpha, symmetry_loss_weight
     self._rows = rows
     self._claim.release()
     self._go.release()
@@ -146,6 +143,14 @@ class ActorWorker:
       raise RuntimeError(self._failure)
 
 
+_FIELDS = ('obs', 'noise', 'reward', 'next_obs', 'discount', 'next_noise')  # a job's columns
+
+
+def _widths(obs_size, action_size):
+  """Columns of each of _FIELDS."""
+  return obs_size, action_size, 1, obs_size, 1, action_size
+
+
 def _wait(semaphore, alive, died_message):
   """Acquires `semaphore`: spins for up to SPIN_S, then blocks, raising if `alive()` fails."""
   deadline = time.perf_counter() + SPIN_S
@@ -158,8 +163,8 @@ def _wait(semaphore, alive, died_message):
     os.sched_yield()  # lets a process that shares this core (a collector) run
 
 
-def _serve(go, claim, done, errors, data, grad, target_data, buffers, inputs, status, obs_size,
-           action_size, config, mirror, threads, parent):
+def _serve(go, claim, done, errors, data, grad, target_data, job, buffers, inputs, status,
+           obs_size, action_size, config, mirror, threads, parent):
   """The worker process: one job per release of `go`, until a job of zero rows. A failure is
   reported by `status`, then `done`, then its traceback on `errors` (which may block)."""
   torch.set_num_threads(threads)  # as the trainer's, for the same matrix products
@@ -184,12 +189,13 @@ def _serve(go, claim, done, errors, data, grad, target_data, buffers, inputs, st
     if not rows:
       return
     part = {name: value[:rows] for name, value in buffers.items()}
+    part.update(zip(_FIELDS, job[:rows].split(_widths(obs_size, action_size), dim=1)))
     releases = 2 if claim.acquire(False) else 1  # the target is this side's when claimed
     released = 0
     try:
       if releases == 2:
-        part['target'][:] = agent.td_target(part['reward'], part['next_obs'],
-                                            part['discount'], part['next_noise'], alpha)
+        part['target'][:] = agent.td_target(part['reward'][:, 0], part['next_obs'],
+                                            part['discount'][:, 0], part['next_noise'], alpha)
         done.release()
         released += 1
       loss, log_prob = agent.actor_gradients(part['obs'], part['noise'], alpha,

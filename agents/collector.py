@@ -22,7 +22,7 @@ import torch
 
 import biped_suite
 from agents import checkpoint, malloc
-from agents.sac import Actor, FlatParameters, f_sym
+from agents.sac import LOG_STD_MAX, LOG_STD_MIN, Actor, f_sym_of
 from biped_suite import observation, rewards, suite
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE
@@ -34,15 +34,36 @@ _REWARD = OBS + ACT
 _NEXT_OBS = slice(OBS + ACT + 1, 2 * OBS + ACT + 1)
 _DISCOUNT = 2 * OBS + ACT + 1
 _LAST = 2 * OBS + ACT + 2
-_MIRROR = (torch.as_tensor(observation.MIRROR_OBSERVATION_PERMUTATION),
-           torch.as_tensor(observation.MIRROR_ACTION_PERMUTATION))
+_MIRROR = (np.asarray(observation.MIRROR_OBSERVATION_PERMUTATION),
+           np.asarray(observation.MIRROR_ACTION_PERMUTATION))
 
 
-def actor_copy(hidden):
-  """An actor to copy parameters into; made without drawing from torch's global random
-  stream, so that creating a collector leaves the learner's draws as they were."""
-  with torch.random.fork_rng(devices=[]):
-    return Actor(OBS, ACT, hidden).requires_grad_(False)
+class ActorCopy:
+  """The actor's distribution in numpy, on a copy of the learner's flat actor parameters.
+
+  For the one or two rows of an environment step, numpy's per-operation cost is a fifth of
+  torch's: 25–32 µs against 152–172 µs for the action and f_sym (BUILD_NOTES, session 5).
+  The layout is `Actor`'s: per layer, the weight (outputs, inputs), then the bias.
+  """
+
+  def __init__(self, hidden):
+    self.parameters = np.zeros(Actor.parameter_count(OBS, ACT, hidden), np.float32)
+    self._layers = []
+    start = 0
+    for inputs, outputs in Actor.layer_sizes(OBS, ACT, hidden):
+      weight = self.parameters[start:start + inputs * outputs].reshape(outputs, inputs)
+      start += inputs * outputs
+      self._layers.append((weight.T, self.parameters[start:start + outputs]))
+      start += outputs
+
+  def distribution(self, obs):
+    """(mean, log σ) of the pre-tanh Gaussian for (rows, OBS) float32 `obs`, as `Actor`."""
+    x = obs
+    for i, (weight, bias) in enumerate(self._layers):
+      x = x @ weight + bias
+      if i < len(self._layers) - 1:
+        np.maximum(x, 0.0, out=x)
+    return x[:, :ACT], np.clip(x[:, ACT:], LOG_STD_MIN, LOG_STD_MAX)
 
 
 def unpack(transition):
@@ -67,8 +88,8 @@ class Collector:
     self._normalise = task_kwargs.get('normalise', True)
     self._symmetry_reward = symmetry_reward
     self._omega_s = 0.0
-    self._actor = actor_copy(hidden)
-    self._parameters = FlatParameters(self._actor).data
+    self._actor = ActorCopy(hidden)
+    self._parameters = torch.from_numpy(self._actor.parameters)
     self._noise = torch.Generator().manual_seed(seed)
     self._obs = None
     self._result = None
@@ -85,7 +106,7 @@ class Collector:
   def reset(self):
     """Starts an episode."""
     time_step = self._env.reset()
-    self._obs = torch.from_numpy(biped_suite.flatten(time_step.observation).astype(np.float32))
+    self._obs = biped_suite.flatten(time_step.observation).astype(np.float32)
 
   def request(self, explore_uniformly, actor_parameters):
     """Takes one control step: a uniform random action, or one sampled from the actor with
@@ -102,23 +123,26 @@ class Collector:
   def _step(self, explore_uniformly, actor_parameters):
     if self._obs is None:
       raise RuntimeError('request() before reset()')
-    self._parameters.copy_(actor_parameters)
-    obs = self._obs[None]
-    with torch.no_grad():
-      if explore_uniformly:
-        action = torch.rand(1, ACT, generator=self._noise) * 2 - 1
-      else:
-        action = self._actor.sample(obs, generator=self._noise)[0]
-      time_step = self._env.step(action[0].numpy())
-      reward = time_step.reward
-      if self._symmetry_reward and self._omega_s:
-        omega_v = float(obs[0, -1])
-        reward += (rewards.support_scale(omega_v, self._normalise) * self._omega_s
-                   * float(f_sym(self._actor, obs, *_MIRROR)[0]))
+    obs = self._obs
+    symmetric = self._symmetry_reward and self._omega_s
+    if symmetric or not explore_uniformly:  # one actor pass for the action and f_sym
+      self._parameters.copy_(actor_parameters)
+      mean, log_std = self._actor.distribution(np.stack([obs, obs[_MIRROR[0]]]) if symmetric
+                                               else obs[None])
+    if explore_uniformly:
+      action = (torch.rand(ACT, generator=self._noise) * 2 - 1).numpy()
+    else:  # a = tanh(μ + σ·ε), ε ~ N(0, 1)
+      noise = torch.randn(ACT, generator=self._noise).numpy()
+      action = np.tanh(mean[0] + np.exp(log_std[0]) * noise)
+    time_step = self._env.step(action)
+    reward = time_step.reward
+    if symmetric:
+      reward += (rewards.support_scale(float(obs[-1]), self._normalise) * self._omega_s
+                 * float(f_sym_of(np.tanh(mean), _MIRROR[1])[0]))
     next_obs = biped_suite.flatten(time_step.observation).astype(np.float32)
-    packed = np.concatenate([obs[0].numpy(), action[0].numpy(), [reward], next_obs,
+    packed = np.concatenate([obs, action, [reward], next_obs,
                              [time_step.discount, time_step.last()]]).astype(np.float32)
-    self._obs = torch.from_numpy(next_obs)
+    self._obs = next_obs
     return packed
 
   def state(self):

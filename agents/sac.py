@@ -148,11 +148,22 @@ class TwinQ(nn.Module):
     return None
 
 
-def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
-  """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|² per row of `obs`, with deterministic actions."""
-  both = actor(torch.cat([obs, obs[:, mirror_obs_index]]))
-  action, mirrored = both.chunk(2)
+def with_mirrored(obs, mirror_obs_index):
+  """[s; Ψ_o(s)]: the rows of `obs`, then their mirror images."""
+  return torch.cat([obs, obs[:, mirror_obs_index]])
+
+
+def f_sym_of(actions, mirror_action_index):
+  """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|² per row s, from the deterministic actions
+  [π(s); π(Ψ_o(s))] of `with_mirrored` rows: torch tensors or numpy arrays."""
+  rows = len(actions) // 2
+  action, mirrored = actions[:rows], actions[rows:]
   return -((action - mirrored[:, mirror_action_index])**2).sum(-1)
+
+
+def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
+  """Eq. 7 per row of `obs`, with the deterministic actions of `actor`."""
+  return f_sym_of(actor(with_mirrored(obs, mirror_obs_index)), mirror_action_index)
 
 
 class FlatParameters:
@@ -325,7 +336,7 @@ class SAC:
     """
     batch = len(obs)
     symmetric = bool(symmetry_loss_weight)
-    rows = torch.cat([obs, obs[:, self.mirror[0]]]) if symmetric else obs
+    rows = with_mirrored(obs, self.mirror[0]) if symmetric else obs
     x, mean, raw_log_std, log_std, std, a_pi, log_prob_pi = self._policy(rows, noise)
     acts = self.critic.activations(torch.cat([obs, a_pi], dim=-1))
     q_pi = acts[-1].squeeze(-1)
@@ -376,9 +387,14 @@ class SAC:
     self._pending = (obs, action, reward, next_obs, discount, noise, next_noise, alpha, omega_s)
 
   @torch.no_grad()
-  def finish_update(self):
-    """One Adam step of critics and actor (and α), then the Polyak update; returns tensors."""
-    critic_loss, actor_loss, q, log_prob = self._finish_gradients()
+  def finish_update(self, meanwhile=None):
+    """One Adam step of critics and actor (and α), then the Polyak update; returns tensors.
+
+    `meanwhile()`, if given, runs once the critics' gradients are in, while the actor worker
+    finishes the actor's (without a worker, once both are in): work for the caller that must
+    not touch the parameters, such as drawing the next batch.
+    """
+    critic_loss, actor_loss, q, log_prob = self._finish_gradients(meanwhile)
     self.optimizer.step(self.params.grad)
     if self.alpha_optimizer is not None:  # loss −log α·(log π + target entropy), averaged
       self.alpha_optimizer.step(-(log_prob + self.target_entropy).mean().reshape(1))
@@ -398,7 +414,7 @@ class SAC:
     return self._finish_gradients()
 
   @torch.no_grad()
-  def _finish_gradients(self):
+  def _finish_gradients(self, meanwhile=None):
     """Both losses at the same θ: the simultaneous update of Haarnoja et al. (2018, Alg. 1)."""
     if self._pending is None:
       raise RuntimeError('finish_update() without a start_update()')
@@ -409,10 +425,14 @@ class SAC:
       target = self.td_target(reward, next_obs, discount, next_noise, alpha)
       actor_loss, log_prob = self.actor_gradients(obs, noise, alpha, omega_s)
       critic_loss, q = self.critic_gradients(obs, action, target)
+      if meanwhile is not None:
+        meanwhile()
       return critic_loss, actor_loss, q, log_prob
     try:
       target = worker.target(lambda: self.td_target(reward, next_obs, discount, next_noise, alpha))
       critic_loss, q = self.critic_gradients(obs, action, target)
+      if meanwhile is not None:
+        meanwhile()
     except BaseException:
       worker.abandon()  # so that the next update starts afresh
       raise

@@ -264,17 +264,31 @@ def train(flag_values):
     collector.request(step < uniform_until, agent.actor_parameters)
     ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
     window_start, window_updates, last_return = time.time(), 0, float('nan')
+
+    def take_step():
+      """The transition of the step requested, added to the replay, and the batch of its
+      update (None before learning starts)."""
+      transition = unpack(collector.result())
+      replay.add(*transition[:5])
+      return transition, (replay.sample(config.batch_size) if step + 1 >= refill_until
+                          else None)
+
+    def draw_ahead():
+      nonlocal ahead
+      ahead = take_step()
+
+    ahead = None  # step t + 1's take_step(), drawn while update t waited for the actor worker
     while step < total:
-      obs, action, reward, next_obs, discount, last = unpack(collector.result())
+      (obs, action, reward, next_obs, discount, last), batch = ahead or take_step()
+      ahead = None
       step += 1
-      replay.add(obs, action, reward, next_obs, discount)
-      updating = step >= refill_until
-      if updating:  # the actor worker starts on update t ...
-        agent.start_update(*replay.sample(config.batch_size))
-      if not last and step < total:  # ... while step t + 1 runs, on the actor before update t
+      if batch is not None:  # the actor worker starts on update t ...
+        agent.start_update(*batch)
+      stepping = not last and step < total
+      if stepping:  # ... while step t + 1 runs, on the actor before update t
         collector.request(step < uniform_until, agent.actor_parameters)
-      if updating:
-        metrics = agent.finish_update()
+      if batch is not None:
+        metrics = agent.finish_update(meanwhile=draw_ahead if stepping else None)
         window_updates += 1
       ep_return += reward
       ep_length += 1

@@ -16,9 +16,10 @@ from absl import flags
 from absl.testing import flagsaver
 
 import biped_suite
-from agents import checkpoint, policy, train
-from agents.collector import CollectorProcess
-from agents.sac import Actor
+from agents import checkpoint, policy, sac, train
+from agents.collector import ActorCopy, Collector, CollectorProcess, unpack
+from agents.replay import Replay
+from agents.sac import SAC, Actor, Config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAST = dict(learning_starts=100, checkpoint_every=150, eval_every=10**9, replay_size=5000,
@@ -273,3 +274,60 @@ def test_omega_v_range_sets_every_phase(tmp_path):
                    fixed_omega_v_range=['0', '1'])
   with pytest.raises(ValueError, match='two numbers'):
     run_in_process(tmp_path / 'y', total_steps=100, omega_v_range=['1'])
+
+
+@pytest.mark.parametrize('actor_gradients', ['inline', 'process'])
+def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradients):
+  """The overlapped loop (the next step during the update, the next batch drawn while the
+  worker finishes) gives what the plain loop written here gives: step, add, sample, update,
+  with the action of step t + 1 from the actor before update t."""
+  total, starts = 400, FAST['learning_starts']
+  run = dict(total_steps=total, symmetry='reward', curriculum='scaled')
+  trained = run_in_process(tmp_path, actor_gradients=actor_gradients, **run)
+
+  with flagsaver.flagsaver(**FAST, **run):
+    torch.manual_seed(0)
+    agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, Config(),
+                mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
+                        biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+    replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
+    collector = Collector(train.task_kwargs(flags.FLAGS), 0, 100, symmetry_reward=True)
+    schedule = train.build_curriculum(flags.FLAGS)
+  step = 0
+  collector.set_phase(schedule.phase_at(0, total))
+  collector.reset()
+  collector.request(True, agent.actor_parameters)
+  while step < total:
+    obs, action, reward, next_obs, discount, last = unpack(collector.result())
+    step += 1
+    replay.add(obs, action, reward, next_obs, discount)
+    if step >= starts:
+      agent.start_update(*replay.sample(256))
+    if not last:
+      collector.request(step < starts, agent.actor_parameters)
+    if step >= starts:
+      agent.finish_update()
+    if last:
+      collector.set_phase(schedule.phase_at(step, total))
+      collector.reset()
+      collector.request(step < starts, agent.actor_parameters)
+  collector.close()
+  torch.testing.assert_close(trained.params.data, agent.params.data, rtol=0, atol=0)
+  torch.testing.assert_close(trained.target_params.data, agent.target_params.data, rtol=0,
+                             atol=0)
+
+
+def test_the_collectors_numpy_actor_is_the_torch_actor():
+  torch.manual_seed(3)
+  actor = Actor(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, 100)
+  with torch.no_grad():
+    actor.head.bias[2:] = torch.tensor([-9.0, 9.0])  # both ends of the log σ clamp
+  copy = ActorCopy(100)
+  torch.from_numpy(copy.parameters).copy_(
+      torch.cat([p.detach().reshape(-1) for p in actor.parameters()]))
+  obs = torch.randn(5, biped_suite.OBSERVATION_SIZE)
+  mean, log_std = copy.distribution(obs.numpy())
+  expected_mean, expected_log_std = actor.distribution(obs)
+  np.testing.assert_allclose(mean, expected_mean.detach().numpy(), rtol=0, atol=1e-6)
+  np.testing.assert_allclose(log_std, expected_log_std.detach().numpy(), rtol=0, atol=1e-6)
+  assert set(log_std[:, 0]) == {sac.LOG_STD_MIN} and set(log_std[:, 1]) == {sac.LOG_STD_MAX}
