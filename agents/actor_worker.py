@@ -2,8 +2,9 @@
 
 SAC's simultaneous update (Haarnoja et al., 2018, Alg. 1) takes the critics' and the actor's
 gradients at the same parameters, so they are independent. With
-`agent.actor_worker = ActorWorker(agent)`, `SAC.start_update` hands the batch and its noise to
-the worker, which computes the TD target (`SAC.td_target`) and then the actor's gradients
+`agent.actor_worker = ActorWorker(agent)`, `SAC.prepare_update` hands the batch and its noise to
+the worker (`stage`, possibly while the job before runs) and `SAC.start_update` starts it there
+(`start`): the worker computes the TD target (`SAC.td_target`) and then the actor's gradients
 (`SAC.actor_gradients`), on one copy of the parameters and gradients in shared memory. The
 caller (`agents.train`) steps the environment meanwhile, and `SAC.finish_update` computes the
 critics' gradients from the target as soon as it is in. If the worker has not begun the
@@ -46,10 +47,11 @@ class ActorWorker:
     agent.target_params.data.share_memory_()
     batch, obs_size, action_size = agent.config.batch_size, agent.obs_size, agent.action_size
     # A job's inputs are the columns of one tensor, written by one `cat` (one copy, not six).
-    self._job = torch.zeros(batch, sum(_widths(obs_size, action_size))).share_memory_()
+    # Two slots: the next job is staged in one while the worker reads the other.
+    self._jobs = torch.zeros(2, batch, sum(_widths(obs_size, action_size))).share_memory_()
     self._buffers = {name: torch.zeros(shape).share_memory_() for name, shape in (
         ('target', (batch,)), ('actor_loss', (1,)), ('log_prob', (batch,)))}
-    self._inputs = torch.zeros(3, dtype=torch.float64).share_memory_()  # rows, α, ω_s
+    self._inputs = torch.zeros(4, dtype=torch.float64).share_memory_()  # rows, α, ω_s, slot
     self._inputs_view = self._inputs.numpy()
     self._status = torch.zeros(1, dtype=torch.int64).share_memory_()
     context = torch.multiprocessing.get_context('spawn')
@@ -59,31 +61,42 @@ class ActorWorker:
     self._errors, child = context.Pipe(duplex=False)
     self._process = context.Process(target=_serve, daemon=True, args=(
         self._go, self._claim, self._done, child, agent.params.data, agent.params.grad,
-        agent.target_params.data, self._job, self._buffers,
+        agent.target_params.data, self._jobs, self._buffers,
         self._inputs, self._status, obs_size, action_size, agent.config, agent.mirror,
         torch.get_num_threads(), os.getpid()))
     self._process.start()
     child.close()
     self._rows = 0         # of the job in flight; 0 when none
+    self._staged = 0       # rows of the staged job; 0 when none
+    self._slot = 0         # where the next job is staged
     self._target = None    # its target, once taken
     self._failure = None   # the worker's traceback, once it failed
     self._take()           # the worker is ready
 
-  def start(self, obs, noise, reward, next_obs, discount, next_noise, alpha,
-            symmetry_loss_weight):
-    """Starts `td_target(reward, next_obs, discount, next_noise, alpha)`, then
+  def stage(self, obs, noise, reward, next_obs, discount, next_noise):
+    """Copies the inputs of the next job there; allowed while a job is in flight."""
+    if self._failure is not None:
+      raise RuntimeError(self._failure)
+    if self._staged:
+      raise RuntimeError('stage() twice without start()')
+    rows, capacity = len(obs), self._jobs.shape[1]
+    inputs = (obs, noise, reward[:, None], next_obs, discount[:, None], next_noise)  # _FIELDS
+    if not 0 < rows <= capacity or any(len(value) != rows for value in inputs):
+      raise ValueError(f'rows {[len(v) for v in inputs]} for a worker of batch {capacity}')
+    torch.cat(inputs, dim=1, out=self._jobs[self._slot, :rows])
+    self._staged = rows
+
+  def start(self, alpha, symmetry_loss_weight):
+    """Starts the staged job: `td_target(reward, next_obs, discount, next_noise, alpha)`, then
     `actor_gradients(obs, noise, alpha, symmetry_loss_weight)`, there."""
     if self._failure is not None:
       raise RuntimeError(self._failure)
     if self._rows:
       raise RuntimeError('start() while a job is in flight')
-    rows, capacity = len(obs), len(self._job)
-    inputs = (obs, noise, reward[:, None], next_obs, discount[:, None], next_noise)  # _FIELDS
-    if not 0 < rows <= capacity or any(len(value) != rows for value in inputs):
-      raise ValueError(f'rows {[len(v) for v in inputs]} for a worker of batch {capacity}')
-    torch.cat(inputs, dim=1, out=self._job[:rows])
-    self._inputs_view[:] = rows, alpha, symmetry_loss_weight
-    self._rows = rows
+    if not self._staged:
+      raise RuntimeError('start() without stage()')
+    self._inputs_view[:] = self._staged, alpha, symmetry_loss_weight, self._slot
+    self._rows, self._staged, self._slot = self._staged, 0, 1 - self._slot
     self._claim.release()
     self._go.release()
 
@@ -163,7 +176,7 @@ def _wait(semaphore, alive, died_message):
     os.sched_yield()  # lets a process that shares this core (a collector) run
 
 
-def _serve(go, claim, done, errors, data, grad, target_data, job, buffers, inputs, status,
+def _serve(go, claim, done, errors, data, grad, target_data, jobs, buffers, inputs, status,
            obs_size, action_size, config, mirror, threads, parent):
   """The worker process: one job per release of `go`, until a job of zero rows. A failure is
   reported by `status`, then `done`, then its traceback on `errors` (which may block)."""
@@ -184,12 +197,12 @@ def _serve(go, claim, done, errors, data, grad, target_data, job, buffers, input
       _wait(go, lambda: os.getppid() == parent, 'the trainer died')
     except RuntimeError:
       return
-    rows, alpha, symmetry_loss_weight = inputs.tolist()
+    rows, alpha, symmetry_loss_weight, slot = inputs.tolist()
     rows = int(rows)
     if not rows:
       return
     part = {name: value[:rows] for name, value in buffers.items()}
-    part.update(zip(_FIELDS, job[:rows].split(_widths(obs_size, action_size), dim=1)))
+    part.update(zip(_FIELDS, jobs[int(slot), :rows].split(_widths(obs_size, action_size), dim=1)))
     releases = 2 if claim.acquire(False) else 1  # the target is this side's when claimed
     released = 0
     try:

@@ -124,9 +124,10 @@ def stable_baselines3_rates(updates, thread_counts):
   return rates
 
 
-def end_to_end_rate(steps, collector, actor_gradients):
+def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
   """Environment steps/s of `agents.train` (one update per step) with its flags `collector`
-  and `actor_gradients` ('inline' or 'process'), from its own log's clock.
+  and `actor_gradients` ('inline' or 'process'), from its own log's clock; in LP1 (no f_sym),
+  or with `lp3` in LP3 alone (f_sym in every reward, ω_v up to 2.5).
 
   Measured between the first and the last episode that end after learning has started, so
   start-up, the random-action warm-up and compilation of the model are left out.
@@ -136,7 +137,7 @@ def end_to_end_rate(steps, collector, actor_gradients):
     with flagsaver.flagsaver(workdir=workdir, total_steps=warmup + steps, learning_starts=warmup,
                              eval_every=10**9, checkpoint_every=10**9, replay_size=50_000,
                              progress_every=10**9, collector=collector,
-                             actor_gradients=actor_gradients):
+                             actor_gradients=actor_gradients, without_lp1=lp3, without_lp2=lp3):
       train.train(flags.FLAGS)
     with open(os.path.join(workdir, 'log.csv')) as f:
       rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
@@ -162,6 +163,7 @@ def main(argv):
       'actor worker': ('inline', 'process'),  # the default
       'both processes': ('process', 'process')}
   rates = {name: end_to_end_rate(_TRAIN_STEPS.value, *layout) for name, layout in layouts.items()}
+  lp3_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True)
   print(f'torch threads: {flags.FLAGS.threads}')
   print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
@@ -179,6 +181,8 @@ def main(argv):
   for name, steps in rates.items():
     print(f'end-to-end, {name + ":":18s} {steps:6.1f} steps/s '
           f'(10M steps in {1e7 / steps / 3600:.1f} h)')
+  print(f'end-to-end, actor worker in LP3: {lp3_rate:6.1f} steps/s (f_sym on; '
+        f'10M steps in {1e7 / lp3_rate / 3600:.1f} h)')
   for name in ('all inline', 'collector process'):
     print(f'ratio actor worker / {name + ":":18s} {rates["actor worker"] / rates[name]:.2f}')
 

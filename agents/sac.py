@@ -10,8 +10,9 @@ twice the arithmetic. So `update` writes the backward pass out by hand (it is a 
 products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam (torch's
 fused kernel) and the Polyak average on it in a few calls. `tests/test_sac.py` checks each
 gradient against autograd on the same batch and noise. An update has three parts: the TD target,
-the critics' gradients from it, and the actor's; `start_update` / `finish_update` let the first
-and last run in an `agents.actor_worker` process while the caller steps the environment.
+the critics' gradients from it, and the actor's; `prepare_update` / `start_update` /
+`finish_update` let the first and last run in an `agents.actor_worker` process while the caller
+steps the environment and readies the next batch.
 """
 
 import dataclasses
@@ -266,7 +267,8 @@ class SAC:
     # Computes `td_target` and `actor_gradients` in another process when set
     # (`agents.actor_worker`).
     self.actor_worker = None
-    self._pending = None  # the batch, noise and α of a started update
+    self._prepared = None  # the batch and noise of a prepared update
+    self._pending = None   # ... and α, once started
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
 
@@ -372,19 +374,34 @@ class SAC:
     return actor_loss, log_prob_pi
 
   @torch.no_grad()
-  def start_update(self, obs, action, reward, next_obs, discount):
-    """Begins an update on a batch: draws its noise (one draw from torch's global stream for
-    ã ~ π(·|s) and a' ~ π(·|s')) and, with `actor_worker` set, starts there the TD target and
-    then the actor's gradients. What the caller does before `finish_update` overlaps that."""
-    if self._pending is not None:
-      raise RuntimeError('start_update() while an update is in flight')
+  def prepare_update(self, obs, action, reward, next_obs, discount):
+    """Readies an update on a batch: draws its noise (one draw from torch's global stream for
+    ã ~ π(·|s) and a' ~ π(·|s')) and, with `actor_worker` set, hands batch and noise to the
+    worker. It reads no parameter, so it may run while the update before is in flight."""
+    if self._prepared is not None:
+      raise RuntimeError('prepare_update() twice without start_update()')
     batch, omega_s = len(obs), self.symmetry_loss_weight
     n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
     noise = torch.randn(n_policy + batch, self.action_size)
-    noise, next_noise, alpha = noise[:batch], noise[n_policy:], float(self.alpha)
+    noise, next_noise = noise[:batch], noise[n_policy:]
     if self.actor_worker is not None:
-      self.actor_worker.start(obs, noise, reward, next_obs, discount, next_noise, alpha, omega_s)
-    self._pending = (obs, action, reward, next_obs, discount, noise, next_noise, alpha, omega_s)
+      self.actor_worker.stage(obs, noise, reward, next_obs, discount, next_noise)
+    self._prepared = (obs, action, reward, next_obs, discount, noise, next_noise, omega_s)
+
+  @torch.no_grad()
+  def start_update(self):
+    """Starts the prepared update at the current α: with `actor_worker` set, the TD target
+    and then the actor's gradients begin there. What the caller does before `finish_update`
+    overlaps them."""
+    if self._pending is not None:
+      raise RuntimeError('start_update() while an update is in flight')
+    if self._prepared is None:
+      raise RuntimeError('start_update() without prepare_update()')
+    *inputs, omega_s = self._prepared
+    self._prepared, alpha = None, float(self.alpha)
+    if self.actor_worker is not None:
+      self.actor_worker.start(alpha, omega_s)
+    self._pending = (*inputs, alpha, omega_s)
 
   @torch.no_grad()
   def finish_update(self, meanwhile=None):
@@ -403,14 +420,16 @@ class SAC:
             'entropy': -log_prob.mean()}
 
   def update(self, obs, action, reward, next_obs, discount):
-    """`start_update` then `finish_update`."""
-    self.start_update(obs, action, reward, next_obs, discount)
+    """`prepare_update`, `start_update`, then `finish_update`."""
+    self.prepare_update(obs, action, reward, next_obs, discount)
+    self.start_update()
     return self.finish_update()
 
   def gradients(self, obs, action, reward, next_obs, discount):
     """Fills `self.params.grad` with d(critic loss + actor loss)/dθ, without a step; returns
     (critic loss, actor loss, Q(s, a), log π(ã|s))."""
-    self.start_update(obs, action, reward, next_obs, discount)
+    self.prepare_update(obs, action, reward, next_obs, discount)
+    self.start_update()
     return self._finish_gradients()
 
   @torch.no_grad()

@@ -266,29 +266,31 @@ def train(flag_values):
     window_start, window_updates, last_return = time.time(), 0, float('nan')
 
     def take_step():
-      """The transition of the step requested, added to the replay, and the batch of its
-      update (None before learning starts)."""
+      """The transition of the step requested, added to the replay, and whether the batch of
+      its update is prepared (not before learning starts)."""
       transition = unpack(collector.result())
       replay.add(*transition[:5])
-      return transition, (replay.sample(config.batch_size) if step + 1 >= refill_until
-                          else None)
+      updating = step + 1 >= refill_until
+      if updating:
+        agent.prepare_update(*replay.sample(config.batch_size))
+      return transition, updating
 
-    def draw_ahead():
+    def take_step_ahead():
       nonlocal ahead
       ahead = take_step()
 
-    ahead = None  # step t + 1's take_step(), drawn while update t waited for the actor worker
+    ahead = None  # step t + 1's take_step(), run while update t waited for the actor worker
     while step < total:
-      (obs, action, reward, next_obs, discount, last), batch = ahead or take_step()
+      (obs, action, reward, next_obs, discount, last), updating = ahead or take_step()
       ahead = None
       step += 1
-      if batch is not None:  # the actor worker starts on update t ...
-        agent.start_update(*batch)
+      if updating:  # the actor worker starts on update t ...
+        agent.start_update()
       stepping = not last and step < total
       if stepping:  # ... while step t + 1 runs, on the actor before update t
         collector.request(step < uniform_until, agent.actor_parameters)
-      if batch is not None:
-        metrics = agent.finish_update(meanwhile=draw_ahead if stepping else None)
+      if updating:
+        metrics = agent.finish_update(meanwhile=take_step_ahead if stepping else None)
         window_updates += 1
       ep_return += reward
       ep_length += 1

@@ -27,17 +27,20 @@ def trained(config, target_in=None, updates=4):
     pid = agent.actor_worker._process.pid  # pylint: disable=protected-access
   try:
     torch.manual_seed(1)
+    agent.prepare_update(*batch(seed=0))
     for i in range(updates):
       if target_in == 'here':  # the worker is held until this side has claimed the target
         os.kill(pid, signal.SIGSTOP)
         threading.Timer(0.2, os.kill, (pid, signal.SIGCONT)).start()
-      agent.start_update(*batch(seed=i))
+      agent.start_update()
       if target_in == 'worker':  # the worker claims the target meanwhile
         claim = agent.actor_worker._claim  # pylint: disable=protected-access
         deadline = time.time() + 30
         while claim.get_value() and time.time() < deadline:
           time.sleep(0.001)
-      metrics = agent.finish_update()
+      # The next batch is staged while this update is in flight, as the trainer does.
+      metrics = agent.finish_update(meanwhile=(
+          lambda i=i: agent.prepare_update(*batch(seed=i + 1))) if i + 1 < updates else None)
   finally:
     if target_in:
       agent.actor_worker.close()
@@ -99,26 +102,39 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
   obs, _, reward, next_obs, discount = batch()
   noise = torch.zeros(32, ACT)
   with pytest.raises(ValueError, match='batch 32'):
-    worker.start(torch.zeros(33, OBS), torch.zeros(33, ACT), reward, next_obs, discount, noise,
-                 0.2, 0.0)
+    worker.stage(torch.zeros(33, OBS), torch.zeros(33, ACT), reward, next_obs, discount, noise)
   with pytest.raises(ValueError, match='batch 32'):
-    worker.start(obs, noise, reward[:31], next_obs, discount, noise, 0.2, 0.0)
+    worker.stage(obs, noise, reward[:31], next_obs, discount, noise)
   with pytest.raises(ValueError, match='batch 32'):
-    worker.start(*(value[:0] for value in (obs, noise, reward, next_obs, discount, noise)),
-                 0.2, 0.0)
-  worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
+    worker.stage(*(value[:0] for value in (obs, noise, reward, next_obs, discount, noise)))
+  with pytest.raises(RuntimeError, match='without stage'):
+    worker.start(0.2, 0.0)
+  worker.stage(obs, noise, reward, next_obs, discount, noise)
+  with pytest.raises(RuntimeError, match='twice'):
+    worker.stage(obs, noise, reward, next_obs, discount, noise)
+  worker.start(0.2, 0.0)
+  worker.stage(obs, noise, reward, next_obs, discount, noise)  # the next job, while this runs
   with pytest.raises(RuntimeError, match='in flight'):
-    worker.start(obs, noise, reward, next_obs, discount, noise, 0.2, 0.0)
+    worker.start(0.2, 0.0)
   with pytest.raises(RuntimeError, match='before target'):
     worker.result()
   assert worker.target(lambda: torch.zeros(32)).shape == (32,)
   loss, log_prob = worker.result()
   assert torch.isfinite(loss) and log_prob.shape == (32,)
+  worker.start(0.2, 0.0)
+  worker.target(lambda: torch.zeros(32))
+  worker.result()
   with pytest.raises(RuntimeError, match='finish_update\\(\\) without'):
     agent_with_worker.finish_update()
-  agent_with_worker.start_update(*batch())
+  with pytest.raises(RuntimeError, match='without prepare_update'):
+    agent_with_worker.start_update()
+  agent_with_worker.prepare_update(*batch())
+  with pytest.raises(RuntimeError, match='twice'):
+    agent_with_worker.prepare_update(*batch())
+  agent_with_worker.start_update()
+  agent_with_worker.prepare_update(*batch())
   with pytest.raises(RuntimeError, match='in flight'):
-    agent_with_worker.start_update(*batch())
+    agent_with_worker.start_update()
 
 
 def test_a_worker_that_cannot_start_raises_its_error_here():

@@ -302,7 +302,8 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
     step += 1
     replay.add(obs, action, reward, next_obs, discount)
     if step >= starts:
-      agent.start_update(*replay.sample(256))
+      agent.prepare_update(*replay.sample(256))
+      agent.start_update()
     if not last:
       collector.request(step < starts, agent.actor_parameters)
     if step >= starts:
