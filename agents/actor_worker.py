@@ -66,10 +66,12 @@ class ActorWorker:
         torch.get_num_threads(), os.getpid()))
     self._process.start()
     child.close()
+    self._obs_size, self._action_size = obs_size, action_size
     self._rows = 0         # of the job in flight; 0 when none
     self._staged = 0       # rows of the staged job; 0 when none
     self._slot = 0         # where the next job is staged
     self._target = None    # its target, once taken
+    self._target_here = False  # whether this side claimed it
     self._failure = None   # the worker's traceback, once it failed
     self._take()           # the worker is ready
 
@@ -80,9 +82,14 @@ class ActorWorker:
     if self._staged:
       raise RuntimeError('stage() twice without start()')
     rows, capacity = len(obs), self._jobs.shape[1]
-    inputs = (obs, noise, reward[:, None], next_obs, discount[:, None], next_noise)  # _FIELDS
-    if not 0 < rows <= capacity or any(len(value) != rows for value in inputs):
-      raise ValueError(f'rows {[len(v) for v in inputs]} for a worker of batch {capacity}')
+    given = dict(obs=obs, noise=noise, reward=reward[:, None], next_obs=next_obs,
+                 discount=discount[:, None], next_noise=next_noise)
+    inputs = [given[name] for name in _FIELDS]
+    shapes = [tuple(value.shape) for value in inputs]
+    if (not 0 < rows <= capacity
+        or shapes != [(rows, width) for width in _widths(self._obs_size, self._action_size)]):
+      raise ValueError(f'inputs of shapes {shapes} ({", ".join(_FIELDS)}) for a worker of '
+                       f'batch {capacity}')
     torch.cat(inputs, dim=1, out=self._jobs[self._slot, :rows])
     self._staged = rows
 
@@ -107,6 +114,7 @@ class ActorWorker:
       raise RuntimeError('target() without a start()')
     if self._target is None:
       if self._claim.acquire(False):
+        self._target_here = True
         self._target = compute_here()
       else:
         self._take()
@@ -118,7 +126,7 @@ class ActorWorker:
     if self._target is None:
       raise RuntimeError('result() before target()')
     self._take()
-    rows, self._rows, self._target = self._rows, 0, None
+    rows, self._rows, self._target, self._target_here = self._rows, 0, None, False
     return self._buffers['actor_loss'][0].clone(), self._buffers['log_prob'][:rows].clone()
 
   def abandon(self):
@@ -126,8 +134,9 @@ class ActorWorker:
     if not self._rows:
       return
     # The worker releases `done` twice when it computes the target, once when it does not.
-    releases = 1 if self._target is not None or self._claim.acquire(False) else 2
-    self._rows, self._target = 0, None
+    claimed = self._target is not None or self._target_here or self._claim.acquire(False)
+    releases = 1 if claimed else 2
+    self._rows, self._target, self._target_here = 0, None, False
     for _ in range(releases):
       self._take()
 
@@ -152,7 +161,7 @@ class ActorWorker:
         if int(self._status) == _FAILED:
           self._failure = f'the actor worker failed:\n{self._errors.recv()}'
     if self._failure is not None:
-      self._rows, self._target = 0, None
+      self._rows, self._target, self._target_here = 0, None, False
       raise RuntimeError(self._failure)
 
 

@@ -377,7 +377,8 @@ class SAC:
   def prepare_update(self, obs, action, reward, next_obs, discount):
     """Readies an update on a batch: draws its noise (one draw from torch's global stream for
     ã ~ π(·|s) and a' ~ π(·|s')) and, with `actor_worker` set, hands batch and noise to the
-    worker. It reads no parameter, so it may run while the update before is in flight."""
+    worker. It reads no parameter, so it may run while the update before is in flight. The
+    update's ω_s (`symmetry_loss_weight`) is fixed here, its α at `start_update`."""
     if self._prepared is not None:
       raise RuntimeError('prepare_update() twice without start_update()')
     batch, omega_s = len(obs), self.symmetry_loss_weight
@@ -409,7 +410,8 @@ class SAC:
 
     `meanwhile()`, if given, runs once the critics' gradients are in, while the actor worker
     finishes the actor's (without a worker, once both are in): work for the caller that must
-    not touch the parameters, such as drawing the next batch.
+    not touch the parameters, such as drawing the next batch. If it raises, the update in
+    flight is dropped, and an update it prepared stays prepared.
     """
     critic_loss, actor_loss, q, log_prob = self._finish_gradients(meanwhile)
     self.optimizer.step(self.params.grad)

@@ -279,7 +279,7 @@ def train(flag_values):
       nonlocal ahead
       ahead = take_step()
 
-    ahead = None  # step t + 1's take_step(), run while update t waited for the actor worker
+    ahead = None  # step t + 1's take_step(), run during update t (`finish_update(meanwhile)`)
     while step < total:
       (obs, action, reward, next_obs, discount, last), updating = ahead or take_step()
       ahead = None

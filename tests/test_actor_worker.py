@@ -95,6 +95,28 @@ def test_a_failure_here_leaves_the_worker_ready_for_the_next_update(agent_with_w
   assert all(torch.isfinite(value) for value in metrics.values())
 
 
+def test_a_failure_in_a_target_claimed_here_leaves_the_worker_ready(agent_with_worker):
+  worker = agent_with_worker.actor_worker
+  pid = worker._process.pid  # pylint: disable=protected-access
+  obs, _, reward, next_obs, discount = batch()
+  noise = torch.zeros(32, ACT)
+  worker.stage(obs, noise, reward, next_obs, discount, noise)
+  os.kill(pid, signal.SIGSTOP)  # so that this side claims the target
+  try:
+    worker.start(0.2, 0.0)
+
+    def fail():
+      raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+      worker.target(fail)
+  finally:
+    os.kill(pid, signal.SIGCONT)
+  worker.abandon()  # takes the worker's one release, and does not wait for a second
+  metrics = agent_with_worker.update(*batch())
+  assert all(torch.isfinite(value) for value in metrics.values())
+
+
 def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker):
   worker = agent_with_worker.actor_worker
   with pytest.raises(RuntimeError, match='without a start'):
@@ -105,6 +127,9 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
     worker.stage(torch.zeros(33, OBS), torch.zeros(33, ACT), reward, next_obs, discount, noise)
   with pytest.raises(ValueError, match='batch 32'):
     worker.stage(obs, noise, reward[:31], next_obs, discount, noise)
+  with pytest.raises(ValueError, match='batch 32'):  # widths that only add up
+    worker.stage(torch.zeros(32, OBS + 1), torch.zeros(32, ACT - 1), reward, next_obs,
+                 discount, noise)
   with pytest.raises(ValueError, match='batch 32'):
     worker.stage(*(value[:0] for value in (obs, noise, reward, next_obs, discount, noise)))
   with pytest.raises(RuntimeError, match='without stage'):

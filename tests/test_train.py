@@ -16,6 +16,7 @@ from absl import flags
 from absl.testing import flagsaver
 
 import biped_suite
+from biped_suite import curriculum, rewards
 from agents import checkpoint, policy, sac, train
 from agents.collector import ActorCopy, Collector, CollectorProcess, unpack
 from agents.replay import Replay
@@ -276,13 +277,16 @@ def test_omega_v_range_sets_every_phase(tmp_path):
     run_in_process(tmp_path / 'y', total_steps=100, omega_v_range=['1'])
 
 
-@pytest.mark.parametrize('actor_gradients', ['inline', 'process'])
-def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradients):
+@pytest.mark.parametrize('actor_gradients, symmetry', [('inline', 'reward'),
+                                                      ('process', 'reward'),
+                                                      ('process', 'loss')])
+def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradients, symmetry):
   """The overlapped loop (the next step during the update, the next batch drawn while the
   worker finishes) gives what the plain loop written here gives: step, add, sample, update,
-  with the action of step t + 1 from the actor before update t."""
+  with the action of step t + 1 from the actor before update t, and ω_s of the mirror loss
+  set at the episode end where a phase begins."""
   total, starts = 400, FAST['learning_starts']
-  run = dict(total_steps=total, symmetry='reward', curriculum='scaled')
+  run = dict(total_steps=total, symmetry=symmetry, curriculum='scaled')
   trained = run_in_process(tmp_path, actor_gradients=actor_gradients, **run)
 
   with flagsaver.flagsaver(**FAST, **run):
@@ -291,10 +295,16 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
                 mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                         biped_suite.observation.MIRROR_ACTION_PERMUTATION))
     replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
-    collector = Collector(train.task_kwargs(flags.FLAGS), 0, 100, symmetry_reward=True)
+    collector = Collector(train.task_kwargs(flags.FLAGS), 0, 100,
+                          symmetry_reward=symmetry == 'reward')
     schedule = train.build_curriculum(flags.FLAGS)
+
+  def set_phase(phase):
+    collector.set_phase(phase)
+    agent.symmetry_loss_weight = phase.weights.omega_s if symmetry == 'loss' else 0.0
+
   step = 0
-  collector.set_phase(schedule.phase_at(0, total))
+  set_phase(schedule.phase_at(0, total))
   collector.reset()
   collector.request(True, agent.actor_parameters)
   while step < total:
@@ -309,20 +319,22 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
     if step >= starts:
       agent.finish_update()
     if last:
-      collector.set_phase(schedule.phase_at(step, total))
+      set_phase(schedule.phase_at(step, total))
       collector.reset()
       collector.request(step < starts, agent.actor_parameters)
   collector.close()
   torch.testing.assert_close(trained.params.data, agent.params.data, rtol=0, atol=0)
   torch.testing.assert_close(trained.target_params.data, agent.target_params.data, rtol=0,
                              atol=0)
+  if symmetry == 'loss':  # the run reached a phase with the mirror loss on
+    assert agent.symmetry_loss_weight > 0
 
 
 def test_the_collectors_numpy_actor_is_the_torch_actor():
   torch.manual_seed(3)
   actor = Actor(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, 100)
   with torch.no_grad():
-    actor.head.bias[2:] = torch.tensor([-9.0, 9.0])  # both ends of the log σ clamp
+    actor.head.bias[biped_suite.ACTION_SIZE:] = torch.tensor([-9.0, 9.0])  # both clamp ends
   copy = ActorCopy(100)
   torch.from_numpy(copy.parameters).copy_(
       torch.cat([p.detach().reshape(-1) for p in actor.parameters()]))
@@ -332,3 +344,37 @@ def test_the_collectors_numpy_actor_is_the_torch_actor():
   np.testing.assert_allclose(mean, expected_mean.detach().numpy(), rtol=0, atol=1e-6)
   np.testing.assert_allclose(log_std, expected_log_std.detach().numpy(), rtol=0, atol=1e-6)
   assert set(log_std[:, 0]) == {sac.LOG_STD_MIN} and set(log_std[:, 1]) == {sac.LOG_STD_MAX}
+
+
+def test_the_collectors_actions_and_f_sym_rewards_are_the_torch_actors():
+  """Twin collectors, with and without the f_sym reward, against the torch actor sampling
+  from a twin of the collectors' noise generator."""
+  torch.manual_seed(3)
+  actor = Actor(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, 100)
+  parameters = torch.cat([p.detach().reshape(-1) for p in actor.parameters()])
+  mirror = (torch.as_tensor(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION),
+            torch.as_tensor(biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+  lp3 = curriculum.PAPER.phases[-1]
+  assert lp3.weights.omega_s > 0
+  collectors = [Collector({}, seed=5, hidden=100, symmetry_reward=on) for on in (True, False)]
+  twin = torch.Generator().manual_seed(5)
+  for collector in collectors:
+    collector.set_phase(lp3)
+    collector.reset()
+  for i in range(30):
+    uniform = i < 10
+    (obs, action, reward, _, _, last), (_, plain_action, plain_reward, _, _, _) = [
+        unpack(c.request(uniform, parameters) or c.result()) for c in collectors]
+    with torch.no_grad():
+      expected = (torch.rand(biped_suite.ACTION_SIZE, generator=twin) * 2 - 1 if uniform
+                  else actor.sample(obs[None], generator=twin)[0][0])
+      f = float(sac.f_sym(actor, obs[None], *mirror)[0])
+    torch.testing.assert_close(action, expected, rtol=0, atol=1e-5)
+    torch.testing.assert_close(plain_action, action, rtol=0, atol=1e-6)  # 1 row, not 2
+    bonus = rewards.support_scale(float(obs[-1]), True) * lp3.weights.omega_s * f
+    assert f < 0 and reward - plain_reward == pytest.approx(bonus, abs=1e-5)
+    if last:
+      for collector in collectors:
+        collector.reset()
+  for collector in collectors:
+    collector.close()
