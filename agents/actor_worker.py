@@ -48,7 +48,8 @@ class ActorWorker:
     batch, obs_size, action_size = agent.config.batch_size, agent.obs_size, agent.action_size
     # A job's inputs are the columns of one tensor, written by one `cat` (one copy, not six).
     # Two slots: the next job is staged in one while the worker reads the other.
-    self._jobs = torch.zeros(2, batch, sum(_widths(obs_size, action_size))).share_memory_()
+    self._widths = _widths(obs_size, action_size)
+    self._jobs = torch.zeros(2, batch, sum(self._widths)).share_memory_()
     self._buffers = {name: torch.zeros(shape).share_memory_() for name, shape in (
         ('target', (batch,)), ('actor_loss', (1,)), ('log_prob', (batch,)))}
     self._inputs = torch.zeros(4, dtype=torch.float64).share_memory_()  # rows, α, ω_s, slot
@@ -66,7 +67,6 @@ class ActorWorker:
         torch.get_num_threads(), os.getpid()))
     self._process.start()
     child.close()
-    self._obs_size, self._action_size = obs_size, action_size
     self._rows = 0         # of the job in flight; 0 when none
     self._staged = 0       # rows of the staged job; 0 when none
     self._slot = 0         # where the next job is staged
@@ -87,7 +87,7 @@ class ActorWorker:
     inputs = [given[name] for name in _FIELDS]
     shapes = [tuple(value.shape) for value in inputs]
     if (not 0 < rows <= capacity
-        or shapes != [(rows, width) for width in _widths(self._obs_size, self._action_size)]):
+        or shapes != [(rows, width) for width in self._widths]):
       raise ValueError(f'inputs of shapes {shapes} ({", ".join(_FIELDS)}) for a worker of '
                        f'batch {capacity}')
     torch.cat(inputs, dim=1, out=self._jobs[self._slot, :rows])
@@ -201,6 +201,7 @@ def _serve(go, claim, done, errors, data, grad, target_data, jobs, buffers, inpu
     errors.send(traceback.format_exc())
     return
   done.release()  # ready
+  widths = _widths(obs_size, action_size)
   while True:
     try:
       _wait(go, lambda: os.getppid() == parent, 'the trainer died')
@@ -211,7 +212,7 @@ def _serve(go, claim, done, errors, data, grad, target_data, jobs, buffers, inpu
     if not rows:
       return
     part = {name: value[:rows] for name, value in buffers.items()}
-    part.update(zip(_FIELDS, jobs[int(slot), :rows].split(_widths(obs_size, action_size), dim=1)))
+    part.update(zip(_FIELDS, jobs[int(slot), :rows].split(widths, dim=1)))
     releases = 2 if claim.acquire(False) else 1  # the target is this side's when claimed
     released = 0
     try:
