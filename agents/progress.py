@@ -4,6 +4,8 @@ a log file (at most every `every` seconds)."""
 import sys
 import time
 
+RATE_MIN_SECONDS = 1.0  # wall time before a rate (and so an ETA) is shown [s]
+
 
 class ProgressLine:
   """Call `show(text)` often; it writes at most every `every` seconds (and always if `force`).
@@ -28,3 +30,29 @@ class ProgressLine:
   def close(self):
     if self._tty:
       self.stream.write('\n')
+
+
+def format_duration(seconds):
+  """'1h02m03s' from seconds."""
+  seconds = int(seconds)
+  return f'{seconds // 3600}h{seconds % 3600 // 60:02d}m{seconds % 60:02d}s'
+
+
+def training_status(step, total, phase, episode, last_return, steps_done, elapsed):
+  """The trainer's progress text.
+
+  Args:
+    step, total: environment steps so far and in all.
+    phase: the curriculum phase's name.
+    episode: episodes finished.
+    last_return: the return of the last finished episode, or None before the first ends.
+    steps_done, elapsed: steps and wall seconds since this process started; the rate and the
+      ETA are shown once `elapsed` reaches RATE_MIN_SECONDS.
+  """
+  text = f'step {step}/{total} ({100 * step / total:.1f}%) {phase} episode {episode}'
+  if last_return is not None:
+    text += f' return {last_return:.1f}'
+  if elapsed >= RATE_MIN_SECONDS and steps_done > 0:
+    rate = steps_done / elapsed
+    text += f' | {rate:.0f} steps/s | ETA {format_duration((total - step) / rate)}'
+  return text

@@ -25,7 +25,7 @@ import biped_suite
 from agents import checkpoint, csvfile, evaluation, malloc, policy
 from agents.actor_worker import ActorWorker
 from agents.collector import Collector, CollectorProcess, unpack
-from agents.progress import ProgressLine
+from agents.progress import ProgressLine, training_status
 from agents.replay import Replay
 from agents.sac import SAC, Config
 from biped_suite import curriculum, suite
@@ -150,11 +150,6 @@ def evaluate(agent, flag_values, seed):
   return results
 
 
-def format_duration(seconds):
-  seconds = int(seconds)
-  return f'{seconds // 3600}h{seconds % 3600 // 60:02d}m{seconds % 60:02d}s'
-
-
 def train(flag_values):
   """The training loop; returns the SAC agent."""
   workdir = flag_values.workdir
@@ -238,11 +233,8 @@ def train(flag_values):
   progress = ProgressLine(flag_values.progress_every)
 
   def progress_text():
-    elapsed = time.time() - start
-    speed = (step - first_step) / elapsed if elapsed > 0 else 0.0
-    eta = format_duration((total - step) / speed) if speed > 0 else '?'
-    return (f'step {step}/{total} ({100 * step / total:.1f}%) {phase.name} episode {episode} '
-            f'return {last_return:.1f} | {speed:.0f} steps/s | ETA {eta}')
+    return training_status(step, total, phase.name, episode, last_return, step - first_step,
+                           time.time() - start)
 
   try:
     if flag_values.actor_gradients == 'process':
@@ -263,7 +255,7 @@ def train(flag_values):
     collector.reset()
     collector.request(step < uniform_until, agent.actor_parameters)
     ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
-    window_start, window_updates, last_return = time.time(), 0, float('nan')
+    window_start, window_updates, last_return = time.time(), 0, None
 
     def take_step():
       """The transition of the step requested, added to the replay, and whether the batch of

@@ -2,7 +2,7 @@
 
 import io
 
-from agents.progress import ProgressLine
+from agents.progress import ProgressLine, format_duration, training_status
 
 
 def test_progress_line_writes_at_most_every_interval_and_builds_text_lazily():
@@ -19,3 +19,16 @@ def test_progress_line_writes_at_most_every_interval_and_builds_text_lazily():
   line.show(text, force=True)
   assert stream.getvalue() == 'line 1\nline 2\n'  # the first call, then the forced one
   assert len(built) == 2
+
+
+def test_training_status_shows_no_return_before_an_episode_ends_and_no_eta_before_a_rate():
+  first = training_status(1, 2000, 'LP1', 0, None, steps_done=1, elapsed=0.002)
+  assert first == 'step 1/2000 (0.1%) LP1 episode 0'
+  later = training_status(1000, 2000, 'LP1', 1, -3.25, steps_done=1000, elapsed=2.0)
+  assert later == 'step 1000/2000 (50.0%) LP1 episode 1 return -3.2 | 500 steps/s | ETA 0h00m02s'
+  resumed = training_status(1500, 2000, 'LP2', 2, 1.0, steps_done=0, elapsed=5.0)
+  assert 'ETA' not in resumed and 'return 1.0' in resumed
+
+
+def test_format_duration():
+  assert format_duration(3723.9) == '1h02m03s'

@@ -1,0 +1,39 @@
+"""On the dependency set of `constraints.txt`, the shipped report reproduces: the installed
+versions are those its summary names, and sweep trials rerun give its `sweep.csv` rows exactly."""
+
+import csv
+import os
+
+import pytest
+
+from agents import rollout
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPORT = os.path.join(ROOT, 'agents', 'pretrained', 'report')
+POLICY = 'agents/pretrained/policy.safetensors'  # as the report names it, from the repository root
+COMMANDS = ('0', '0.5', '1', '1.5', '2', '2.5')  # ω_v of the rows rerun, as sweep.csv writes them
+
+
+def read_rows(path):
+  with open(path, newline='') as f:
+    return {row['omega_v']: row for row in csv.DictReader(f)}
+
+
+def test_the_installed_versions_are_those_of_the_shipped_report():
+  with open(os.path.join(REPORT, 'summary.md')) as f:
+    summary = f.read()
+  line = rollout.software_line(rollout.software_versions())
+  assert line in summary, (
+      f'installed: "{line}", not the shipped report\'s; install with -c constraints.txt, or '
+      'regenerate the report (README, Moving to newer versions)')
+
+
+def test_sweep_rows_rerun_equal_the_shipped_sweep_csv(tmp_path, monkeypatch):
+  monkeypatch.chdir(ROOT)
+  rollout.run(rollout.defaults(experiment='sweep', policy=POLICY, out=str(tmp_path),
+                               omega_min=0.0, omega_max=2.5, omega_step=0.5))
+  rerun = read_rows(tmp_path / 'sweep.csv')
+  shipped = read_rows(os.path.join(REPORT, 'sweep', 'sweep.csv'))
+  assert list(rerun) == list(COMMANDS)
+  for omega_v in COMMANDS:
+    assert rerun[omega_v] == shipped[omega_v], f'ω_v = {omega_v}'
