@@ -2,7 +2,9 @@
 
 Prints, from one run, control steps/s of the `walk` environment with a fixed random action
 sequence, the raw `mujoco.mj_step` rate on the same compiled model with the same number of
-substeps per control step, and their ratio (environment cost / raw physics cost).
+substeps per control step, and their ratio (environment cost / raw physics cost). The two are
+measured in turns, so that a slow spell of a shared machine falls on both; each is the best of
+its `--repeats` turns.
 """
 
 import time
@@ -11,10 +13,10 @@ import mujoco
 import numpy as np
 from absl import app, flags
 
-from biped_suite import suite
+from biped_suite import suite, tasks
 
 _STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per measurement.')
-_REPEATS = flags.DEFINE_integer('repeats', 3, 'Measurements of each; the best is reported.')
+_REPEATS = flags.DEFINE_integer('repeats', 5, 'Measurements of each; the best is reported.')
 
 
 def environment_rate(env, actions):
@@ -32,6 +34,7 @@ def raw_rate(env, n_sub_steps, actions):
   environment's compiled model from its initial state (both feet on the ground), resetting
   to it wherever the environment's episodes end."""
   model = env.physics.model.ptr
+  pitch = env.physics.bind(env.task.walker.joint('root_pitch')).qposadr
   initial = mujoco.MjData(model)
   env.reset()
   mujoco.mj_copyData(initial, model, env.physics.data.ptr)
@@ -41,7 +44,7 @@ def raw_rate(env, n_sub_steps, actions):
   for action in actions:
     data.ctrl[:] = action
     mujoco.mj_step(model, data, nstep=n_sub_steps)
-    if abs(data.qpos[2]) > 1.4:  # the hip pitch: a fall ends the environment's episode too
+    if abs(data.qpos[pitch]) > tasks.FALL_ANGLE:  # a fall ends the environment's episode too
       mujoco.mj_copyData(data, model, initial)
   return len(actions) / (time.perf_counter() - start)
 
@@ -51,8 +54,11 @@ def main(argv):
   env = suite.load('passive_biped', 'walk', task_kwargs={'random': 0})
   actions = np.random.RandomState(0).uniform(-1, 1, size=(_STEPS.value, 2))
   n_sub_steps = round(env.control_timestep() / env.physics.timestep())
-  env_best = max(environment_rate(env, actions) for _ in range(_REPEATS.value))
-  raw_best = max(raw_rate(env, n_sub_steps, actions) for _ in range(_REPEATS.value))
+  env_rates, raw_rates = [], []
+  for _ in range(_REPEATS.value):
+    env_rates.append(environment_rate(env, actions))
+    raw_rates.append(raw_rate(env, n_sub_steps, actions))
+  env_best, raw_best = max(env_rates), max(raw_rates)
   print(f'substeps per control step: {n_sub_steps}')
   print(f'environment walk: {env_best:9.0f} control steps/s')
   print(f'raw mj_step:      {raw_best:9.0f} control steps/s')

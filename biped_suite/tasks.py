@@ -14,13 +14,14 @@ from biped_suite.walker import PassiveBiped
 PHYSICS_TIMESTEP = 0.001   # [s]; c2 = 650 N·s/m on the 1 kg foot needs ~1 ms (BUILD_NOTES.md).
 CONTROL_TIMESTEP = 0.01    # [s]; 1000 control steps make the paper's 10 s episode.
 # composer runs its Python hooks and observation bookkeeping after every physics step, which
-# would cost twice the physics itself. So composer is told of COMPOSER_SUBSTEPS steps of
-# HOOK_TIMESTEP per control step, and `after_substep` advances each to its end with one
-# `physics.step(nstep)` call of 1 ms steps; `env.physics.timestep()` is the true 1 ms. Two
-# composer substeps, not one, keep composer's fast path for observables with a buffer of 1.
+# would cost more than the physics itself. So composer is told of COMPOSER_SUBSTEPS steps of
+# HOOK_TIMESTEP per control step, each of which it advances by one 1 ms step; after composer's
+# first substep, `after_substep` advances the other STEPS_PER_CONTROL - COMPOSER_SUBSTEPS ms
+# in one `physics.step(nstep)` call. `env.physics.timestep()` is the true 1 ms. Two composer
+# substeps, not one, keep composer's fast path for observables with a buffer of 1.
 COMPOSER_SUBSTEPS = 2
 HOOK_TIMESTEP = CONTROL_TIMESTEP / COMPOSER_SUBSTEPS
-STEPS_PER_HOOK = round(HOOK_TIMESTEP / PHYSICS_TIMESTEP)
+STEPS_PER_CONTROL = round(CONTROL_TIMESTEP / PHYSICS_TIMESTEP)
 FALL_ANGLE = 1.4           # |θ| beyond this [rad] ends the episode with discount 0 (§2.3.1).
 INITIAL_LEG_SPLIT = 0.2    # φ_r = −φ_l at reset [rad].
 INITIAL_SPEED = 0.0        # ẋ at reset [m/s].
@@ -85,6 +86,7 @@ class Locomotion(composer.Task):
     self._observables['omega_v'] = self._omega_v_observable
 
     self.omega_v = 0.0  # the command the current step's action was chosen under.
+    self._advance_pending = False  # whether this control step's bulk physics steps are due
     self.last_energy_change = 0.0
     self.last_reward_terms = {}
     self._energy = None
@@ -135,14 +137,17 @@ class Locomotion(composer.Task):
     action = np.asarray(action, dtype=np.float64)
     if action.shape != (ACTION_SIZE,):
       raise ValueError(f'action must have shape ({ACTION_SIZE},), got {action.shape}')
-    if not np.all(np.isfinite(action)):
+    if not np.isfinite(action).all():
       raise ValueError(f'action must be finite, got {action}')
     self.omega_v = self._command(physics.time())
-    self._walker.apply_action(physics, np.clip(action, -1.0, 1.0), random_state)
+    self._walker.apply_action(physics, action.clip(-1.0, 1.0), random_state)
+    self._advance_pending = True
 
   def after_substep(self, physics, random_state):
     del random_state
-    physics.step(nstep=STEPS_PER_HOOK - 1)
+    if self._advance_pending:
+      self._advance_pending = False
+      physics.step(nstep=STEPS_PER_CONTROL - COMPOSER_SUBSTEPS)
 
   def after_step(self, physics, random_state):
     del random_state

@@ -56,6 +56,7 @@ class PassiveBiped(composer.Entity):
     self._mjcf_root.model = name
     self.hip_spring = hip_spring
     self._actuators = tuple(self._mjcf_root.find_all('actuator'))
+    self._joints = tuple(self._mjcf_root.find_all('joint'))
     if hip_spring == 'leg_to_leg':
       hip_default = self._mjcf_root.find('default', 'hip')
       hip_default.joint.stiffness = 0
@@ -100,8 +101,9 @@ class PassiveBiped(composer.Entity):
         'root_x': 0.0, 'root_z': standing_height(phi_split) + 1e-3, 'root_pitch': 0.0,
         'hip_r': phi_split, 'hip_l': -phi_split,
     }
-    physics.bind(self._mjcf_root.find_all('joint')).qpos = 0.0
-    physics.bind(self._mjcf_root.find_all('joint')).qvel = 0.0
+    joints = physics.bind(self._joints)
+    joints.qpos = 0.0
+    joints.qvel = 0.0
     for name, value in values.items():
       physics.bind(self.joint(name)).qpos = value
     physics.bind(self.joint('root_x')).qvel = speed
@@ -116,15 +118,16 @@ class PassiveBipedObservables(composer.Observables):
 
   def _reader(self, joint_name, field):
     """An observable of one joint's `field` ('qpos' or 'qvel'), shape (1,)."""
-    cache = [None, 0]  # compiled MjModel, address in it
+    cache = [None, None, 0]  # MjData, its `field` array, the joint's address in it
 
     def read(physics):
-      model = physics.model.ptr
-      if cache[0] is not model:
+      data = physics.data.ptr
+      if cache[0] is not data:  # a new physics: look the address up once
         qposadr, dofadr = self._entity.joint_addresses(physics, [joint_name])
-        cache[:] = [model, (qposadr if field == 'qpos' else dofadr)[0]]
-      i = cache[1]
-      return getattr(physics.data.ptr, field)[i:i + 1].copy()
+        address = (qposadr if field == 'qpos' else dofadr)[0]
+        cache[:] = [data, getattr(data, field), address]
+      i = cache[2]
+      return cache[1][i:i + 1].copy()
     return observable.Generic(read)
 
   @composer.observable
