@@ -10,22 +10,18 @@ values). `--policy` also takes the built-ins `zero` and `random`. Each prints a 
 writes CSV and PNG files into `--out`; files appear only when the experiment completes.
 """
 
-import contextlib
 import dataclasses
 import importlib.metadata
-import multiprocessing
 import os
-import shutil
-import tempfile
-import time
 
 import numpy as np
 from absl import app, flags
 
 from agents import csvfile, evaluation, policy as policy_lib
-from agents.progress import ProgressLine
+from agents.experiments.trials import (TRANSITIONS, Trial, environment_options, final_gait,
+                                       last_ramp_start, measure, run_trials, staged,
+                                       transition_trial)
 from biped_suite import flatten, gait, noise, suite
-from biped_suite.trace import Recorder
 
 EXPERIMENTS = ('sweep', 'energy', 'noise', 'steps', 'transition', 'video', 'report')
 FLAGS = flags.FLAGS
@@ -47,11 +43,7 @@ flags.DEFINE_enum('scenario', 'walk', ['walk', 'run', 'walk_to_run', 'run_to_wal
 flags.DEFINE_integer('workers', 2, 'Processes for the many-trial experiments.')
 
 WALK, RUN = suite.WALK_COMMAND, suite.RUN_COMMAND
-POLICY_TASK_OPTIONS = ('hip_spring', 'initial_speed', 'initial_leg_split', 'forward_threshold',
-                       'normalise')
 NOISE_GOAL = {'walk': 10.0, 'run': 20.0}  # metres after the noise starts (§3.1)
-TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
-FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 PHASE_COLOURS = {'R': '#f7c6d9', 'L': '#bfe3f5', 'DS': '#b9a6d9', 'F': '#ffffff'}
 ENERGY_NAMES = ('kinetic', 'potential', 'elastic', 'total')
 SOFTWARE = ('mujoco', 'dm-control', 'dm-env', 'numpy', 'torch')  # named in the report
@@ -68,92 +60,6 @@ PAPER = {  # values the paper reports, for the report's comparison table
 
 class RolloutError(ValueError):
   """Bad input to an experiment: nothing is written."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Trial:
-  """One rollout: a task, a distance goal [m] counted from time `goal_from` [s], a time limit [s],
-  a seed. The rollout stops early once the goal is reached."""
-  task: str
-  task_kwargs: dict
-  distance: float = float('inf')
-  goal_from: float = 0.0
-  time_limit: float = 90.0
-  seed: int = 0
-  label: dict = dataclasses.field(default_factory=dict)  # copied into the result row
-
-
-_POLICY = None
-
-
-def _load_worker_policy(path):
-  global _POLICY
-  import torch  # pylint: disable=g-import-not-at-top
-  torch.set_num_threads(1)
-  _POLICY = policy_lib.load(path)
-
-
-def environment_options(policy):
-  """The task options a policy was trained with (initial state, hip springs, reward reading),
-  from its sidecar; experiments run from that initial state, as §3.1 does ("from the initial
-  state"). Built-in policies have none."""
-  config = policy.meta.get('config', {})
-  return {name: config[name] for name in POLICY_TASK_OPTIONS if name in config}
-
-
-def run_trial(trial, policy=None):
-  """(label + Episode fields, Trace) of one `Trial` with `policy` (default: the worker's)."""
-  policy = policy or _POLICY
-  kwargs = {**environment_options(policy), **trial.task_kwargs}
-  env = suite.load('passive_biped', trial.task, task_kwargs=dict(random=trial.seed, **kwargs),
-                   environment_kwargs={'time_limit': trial.time_limit})
-  recorder = Recorder()
-  origin = []  # hip x when the goal starts counting
-
-  def reached(e):
-    if not origin and e.physics.time() >= trial.goal_from - 1e-9:
-      origin.append(evaluation.hip_x(e))
-    return bool(origin) and evaluation.hip_x(e) - origin[0] >= trial.distance
-
-  episode = evaluation.run_episode(env, policy, until=reached, recorder=recorder)
-  covered = episode.distance - origin[0] if origin else 0.0
-  env.close()
-  row = dict(trial.label, distance=episode.distance, duration=episode.duration,
-             fell=int(episode.fell), covered=covered, reached=int(covered >= trial.distance))
-  return row, recorder.trace()
-
-
-def run_trials(trials, policy_path, workers, name):
-  """Runs `trials` on `workers` processes, showing progress; results in input order."""
-  results = [None] * len(trials)
-  context = multiprocessing.get_context('fork')
-  with context.Pool(workers, initializer=_load_worker_policy, initargs=(policy_path,)) as pool:
-    start = time.time()
-    progress = ProgressLine(every=2.0)
-    jobs = pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
-    for done, (i, result) in enumerate(jobs, 1):
-      results[i] = result
-      progress.show(f'[{name}] {done}/{len(trials)} trials, {time.time() - start:.0f} s',
-                    force=done == len(trials))
-  progress.close()
-  return results
-
-
-def _indexed_trial(item):
-  i, trial = item
-  return i, run_trial(trial)
-
-
-def measure(row, trace, skip):
-  """`row` plus the gait summary of `trace` after `skip` seconds (NaNs when too short)."""
-  try:
-    summary = dataclasses.asdict(gait.summarise(trace, skip))
-  except ValueError:
-    summary = {field.name: float('nan') for field in dataclasses.fields(gait.Summary)}
-    summary['gait'] = 'none'
-  summary.pop('distance')
-  summary.pop('duration')
-  return {**row, **summary}
 
 
 def print_table(rows, columns):
@@ -332,10 +238,7 @@ def step_heights(policy_path, out, step_max_mm, distance, time_limit, workers):
 
 def transitions(policy_path, out, workers, skip):
   ramp = suite.RAMP_START
-  length = {'walk_to_run': ramp + 10.0, 'run_to_walk': ramp + 10.0,
-            'walk_run_walk': ramp + suite.RETURN_DELAY + 10.0}
-  trials = [Trial('transition', {'profile': p}, time_limit=length[p], label={'profile': p})
-            for p in TRANSITIONS]
+  trials = [transition_trial(p) for p in TRANSITIONS]
   results = run_trials(trials, policy_path, workers, 'transition')
   plt = _pyplot()
   fig, axes = plt.subplots(len(results), 1, figsize=(9, 3 * len(results)))
@@ -344,8 +247,7 @@ def transitions(policy_path, out, workers, skip):
   rows = []
   for ax, cycle_ax, (row, trace) in zip(axes, cycle_axes, results):
     profile = row['profile']
-    last_change = ramp + (suite.RETURN_DELAY if profile == 'walk_run_walk' else 0.0)
-    start = int(np.searchsorted(trace.time, last_change))
+    start = int(np.searchsorted(trace.time, last_ramp_start(profile)))
     converge = gait.steps_to_converge(trace.contacts, start, TRANSITIONS[profile])
     csvfile.write(os.path.join(out, f'transition_{profile}.csv'), [
         dict(time=float(t), omega_v=float(w), x_dot=float(v), theta=float(th), phase=p,
@@ -365,9 +267,9 @@ def transitions(policy_path, out, workers, skip):
     cycle_ax.set_xlabel('x [m]')
     cycle_ax.set_ylabel('z [m]')
     cycle_ax.legend(fontsize=7)
-    final = trace.time >= trace.time[-1] - FINAL_WINDOW
+    final_class, final = final_gait(trace)
     rows.append(dict(row, steps_to_converge=-1 if converge is None else converge,
-                     final_gait=gait.classify(trace.contacts[final]),
+                     final_gait=final_class,
                      final_speed=gait.mean_speed(trace.x[final], trace.time[final])))
   theta_ax.set_xlabel('time [s]')
   theta_ax.set_ylabel('θ [rad]')
@@ -514,24 +416,6 @@ def run_experiment(name, policy_path, out, config):
   if name == 'report':
     return report(policy_path, out, config)
   raise RolloutError(f'unknown experiment {name!r}; valid: {EXPERIMENTS}')
-
-
-@contextlib.contextmanager
-def staged(out):
-  """A temporary folder beside `out` whose files move into `out` only if the block succeeds."""
-  parent = os.path.dirname(os.path.abspath(out))
-  os.makedirs(parent, exist_ok=True)
-  stage = tempfile.mkdtemp(dir=parent, prefix='.rollout-')
-  try:
-    yield stage
-    os.makedirs(out, exist_ok=True)
-    for entry in os.listdir(stage):
-      target = os.path.join(out, entry)
-      if os.path.isdir(target):
-        shutil.rmtree(target)
-      os.replace(os.path.join(stage, entry), target)
-  finally:
-    shutil.rmtree(stage, ignore_errors=True)
 
 
 def run(config):

@@ -4,7 +4,8 @@ import os
 
 import pytest
 
-from agents import evaluation, policy, rollout
+from agents import evaluation, policy
+from agents.experiments import trials
 
 POLICY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
                       'pretrained', 'policy.safetensors')
@@ -16,9 +17,9 @@ def shipped():
 
 
 def thirty_metres(shipped, omega_v):
-  trial = rollout.Trial(*evaluation.constant_command(omega_v), distance=30.0, time_limit=60.0)
-  row, trace = rollout.run_trial(trial, shipped)
-  return rollout.measure(row, trace, skip=2.0)
+  trial = trials.Trial(*evaluation.constant_command(omega_v), distance=30.0, time_limit=60.0)
+  row, trace = trials.run_trial(trial, shipped)
+  return trials.measure(row, trace, skip=2.0)
 
 
 def test_the_shipped_policy_walks_30_m_at_omega_v_0(shipped):

@@ -5,7 +5,8 @@ import os
 
 import pytest
 
-from agents import csvfile, policy, rollout
+from agents import csvfile, evaluation, policy, rollout
+from agents.experiments import trials
 from agents.sac import Actor
 
 TINY = dict(omega_max=0.01, omega_step=0.01, distance=1.0, time_limit=1.5, trials=1,
@@ -125,8 +126,8 @@ def test_trials_start_from_the_initial_state_the_policy_was_trained_with(tmp_pat
   path = str(tmp_path / 'p.safetensors')
   policy.save(path, Actor(14, 2, 100), {'initial_speed': 0.5, 'seed': 3, 'hip_spring': 'leg_to_leg'})
   loaded = policy.load(path)
-  assert rollout.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
-  assert rollout.environment_options(policy.load('zero')) == {}
-  trial = rollout.Trial(*rollout.evaluation.constant_command(0.0), time_limit=0.02)
-  _, trace = rollout.run_trial(trial, loaded)
+  assert trials.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
+  assert trials.environment_options(policy.load('zero')) == {}
+  trial = trials.Trial(*evaluation.constant_command(0.0), time_limit=0.02)
+  _, trace = trials.run_trial(trial, loaded)
   assert trace.x_dot[0] == pytest.approx(0.5)   # recorded at reset, before the first step

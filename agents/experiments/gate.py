@@ -1,0 +1,179 @@
+"""The gate: does one policy do what the paper claims? Pass/fail per criterion, with reasons.
+
+`python -m agents.evaluate --policy=PATH` runs it. The criteria are fixed here, before any run is judged
+(README, *The gate*):
+
+- walk: ω_v = 0 for 30 m, no fall, class walk (periodic DS, no flight), 0.4–0.8 m/s;
+- run: ω_v = 2.5 for 30 m, no fall, class run (periodic flight, no DS), at least 1.8 m/s;
+- sweep: 30 commands evenly over 0…2.93, 30 m each: no fall, the mean speed rising with ω_v
+  (no drop between neighbouring commands larger than SPEED_DROP_TOLERANCE; the detail says
+  whether it rises strictly), walk at the lowest command and run at the highest;
+- transitions: the three profiles with 0.6 s ramps, no fall, the commanded gait at the end;
+- steps: every step height from 0 to the paper's (walk 10 mm, run 8 mm) by 1 mm crossed for
+  30 m without a fall.
+
+Every check runs from two starts: `default`, the initial state of `suite.load` (at rest, legs
+split 0.2 rad), and `trained`, the policy's own training start from its sidecar; a policy
+trained from the default start runs once. The `screen` (walk and run only) is the cheap form
+that training runs at each evaluation before the full gate.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from agents import evaluation, policy as policy_lib
+from agents.experiments import trials as trials_lib
+from biped_suite import suite, tasks
+
+DISTANCE = 30.0                                # [m] of every trial but the transitions
+TIME_LIMIT = 90.0                              # [s]: slower than 1/3 m/s is a failure too
+WALK_SPEED = (0.4, 0.8)                        # [m/s] at ω_v = 0
+RUN_MIN_SPEED = 1.8                            # [m/s] at ω_v = 2.5
+SWEEP_COMMANDS = tuple(np.round(np.linspace(0.0, 2.93, 30), 3))
+SPEED_DROP_TOLERANCE = 0.15                    # [m/s] between neighbouring sweep commands
+STEP_MAX_MM = {'walk': 10, 'run': 8}           # §3.4's largest steps crossed in the paper
+COMMANDS = {'walk': suite.WALK_COMMAND, 'run': suite.RUN_COMMAND}
+DEFAULT_START = {'initial_speed': tasks.INITIAL_SPEED, 'initial_leg_split': tasks.INITIAL_LEG_SPLIT}
+SKIP = 2.0                                     # [s] of start-up left out of gait measures
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+  """One criterion judged from one start."""
+  name: str
+  start: str
+  passed: bool
+  detail: str
+
+
+def starts(policy):
+  """{start name: task kwargs}: the default start, and the policy's own if it differs."""
+  options = trials_lib.environment_options(policy)
+  trained = {k: options[k] for k in DEFAULT_START if k in options}
+  result = {'default': dict(DEFAULT_START)}
+  if {**DEFAULT_START, **trained} != DEFAULT_START:
+    result['trained'] = {**DEFAULT_START, **trained}
+  return result
+
+
+def trials(start_kwargs, screen=False):
+  """The gate's `Trial`s, each labelled with its check, from each start."""
+  result = []
+  for start, kwargs in start_kwargs.items():
+    def constant(check, omega_v, **label):
+      task, task_kwargs = evaluation.constant_command(omega_v, **kwargs)
+      return trials_lib.Trial(task, task_kwargs, distance=DISTANCE, time_limit=TIME_LIMIT,
+                           label=dict(check=check, start=start, omega_v=omega_v, **label))
+    result += [constant(name, COMMANDS[name]) for name in ('walk', 'run')]
+    if screen:
+      continue
+    result += [constant('sweep', float(w)) for w in SWEEP_COMMANDS]
+    result += [trials_lib.transition_trial(p, kwargs, dict(check='transition', start=start))
+               for p in trials_lib.TRANSITIONS]
+    result += [trials_lib.Trial('stepped_terrain', dict(step_height=mm / 1000,
+                                                     command=COMMANDS[g], **kwargs),
+                             distance=DISTANCE, time_limit=TIME_LIMIT,
+                             label=dict(check='steps', start=start, gait=g, step_height_mm=mm))
+               for g in ('walk', 'run') for mm in range(STEP_MAX_MM[g] + 1)]
+  return result
+
+
+def outcome(row, trace):
+  """A trial's row with what the checks read: reached, fell, gait, mean_speed, final_gait."""
+  measured = trials_lib.measure(row, trace, SKIP)
+  if row['check'] == 'transition':
+    measured['final_gait'] = trials_lib.final_gait(trace)[0]
+  return measured
+
+
+def _steady(rows, name, start):
+  """The walk or run check from its single row."""
+  (row,) = [r for r in rows if r['check'] == name and r['start'] == start]
+  problems = []
+  if row['fell']:
+    problems.append('fell')
+  elif not row['reached']:
+    problems.append(f'{row["distance"]:.1f} m in {TIME_LIMIT:g} s')
+  if row['gait'] != name:
+    problems.append(f'class {row["gait"]}')
+  speed = row['mean_speed']
+  if name == 'walk' and not WALK_SPEED[0] <= speed <= WALK_SPEED[1]:
+    problems.append(f'{speed:.2f} m/s outside {WALK_SPEED[0]}–{WALK_SPEED[1]}')
+  if name == 'run' and not speed >= RUN_MIN_SPEED:
+    problems.append(f'{speed:.2f} m/s below {RUN_MIN_SPEED}')
+  ok = f'{DISTANCE:g} m, {row["gait"]}, {speed:.2f} m/s'
+  return Check(name, start, not problems, '; '.join(problems) or ok)
+
+
+def _sweep(rows, start):
+  rows = sorted((r for r in rows if r['check'] == 'sweep' and r['start'] == start),
+                key=lambda r: r['omega_v'])
+  problems = []
+  failed = [r['omega_v'] for r in rows if r['fell'] or not r['reached']]
+  if failed:
+    problems.append(f'{len(failed)} of {len(rows)} short of {DISTANCE:g} m or fell '
+                    f'(ω_v = {", ".join(f"{w:g}" for w in failed[:5])}'
+                    f'{", …" if len(failed) > 5 else ""})')
+  speeds = np.array([r['mean_speed'] for r in rows])
+  drops = -np.diff(speeds)
+  if np.any(drops > SPEED_DROP_TOLERANCE):
+    i = int(np.argmax(drops))
+    problems.append(f'speed drops {drops[i]:.2f} m/s from ω_v = {rows[i]["omega_v"]:g} to '
+                    f'{rows[i + 1]["omega_v"]:g}')
+  if rows[0]['gait'] != 'walk':
+    problems.append(f'class {rows[0]["gait"]} at ω_v = {rows[0]["omega_v"]:g}')
+  if rows[-1]['gait'] != 'run':
+    problems.append(f'class {rows[-1]["gait"]} at ω_v = {rows[-1]["omega_v"]:g}')
+  rising = 'strictly rising' if np.all(drops < 0) else f'rising, {int(np.sum(drops >= 0))} dips'
+  ok = f'{len(rows)} commands, {speeds.min():.2f}–{speeds.max():.2f} m/s, {rising}'
+  return Check('sweep', start, not problems, '; '.join(problems) or ok)
+
+
+def _transitions(rows, start):
+  problems = []
+  for r in (r for r in rows if r['check'] == 'transition' and r['start'] == start):
+    want = trials_lib.TRANSITIONS[r['profile']]
+    if r['fell']:
+      problems.append(f'{r["profile"]}: fell')
+    elif r['final_gait'] != want:
+      problems.append(f'{r["profile"]}: ends in {r["final_gait"]}, not {want}')
+  return Check('transition', start, not problems,
+               '; '.join(problems) or f'{len(trials_lib.TRANSITIONS)} profiles, commanded gaits')
+
+
+def _steps(rows, start, name):
+  rows = sorted((r for r in rows if r['check'] == 'steps' and r['start'] == start
+                 and r['gait'] == name), key=lambda r: r['step_height_mm'])
+  failed = [r['step_height_mm'] for r in rows if r['fell'] or not r['reached']]
+  detail = (f'fails at {", ".join(map(str, failed))} mm' if failed
+            else f'0–{STEP_MAX_MM[name]} mm crossed')
+  return Check(f'steps {name}', start, not failed, detail)
+
+
+def judge(rows, screen=False):
+  """The `Check`s of the gate's trial rows (see `outcome`), start by start."""
+  checks = []
+  for start in dict.fromkeys(r['start'] for r in rows):
+    checks += [_steady(rows, 'walk', start), _steady(rows, 'run', start)]
+    if not screen:
+      checks += [_sweep(rows, start), _transitions(rows, start),
+                 _steps(rows, start, 'walk'), _steps(rows, start, 'run')]
+  return checks
+
+
+def evaluate(policy_path, workers=2, screen=False):
+  """(checks, passed) of the policy file at `policy_path`."""
+  policy = policy_lib.load(policy_path)
+  results = trials_lib.run_trials(trials(starts(policy), screen), policy_path, workers,
+                               'screen' if screen else 'gate')
+  checks = judge([outcome(row, trace) for row, trace in results], screen)
+  return checks, all(c.passed for c in checks)
+
+
+def table(checks):
+  """The checks as a Markdown table."""
+  lines = ['| check | start | result | detail |', '|---|---|---|---|']
+  lines += [f'| {c.name} | {c.start} | {"pass" if c.passed else "FAIL"} | {c.detail} |'
+            for c in checks]
+  return '\n'.join(lines)

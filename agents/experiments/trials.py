@@ -1,0 +1,146 @@
+"""A trial of a policy on one task, the worker pool that runs many, and staged output.
+
+A `Trial` names a task, its options, a distance goal and a time limit; `run_trial` runs it
+from the initial state the policy was trained with and returns its row and trace. Every
+experiment of §3, and the gate, is a list of trials.
+"""
+
+import contextlib
+import dataclasses
+import multiprocessing
+import os
+import shutil
+import tempfile
+import time
+
+from agents import evaluation, policy as policy_lib
+from agents.progress import ProgressLine
+from biped_suite import gait, suite
+from biped_suite.trace import Recorder
+
+POLICY_TASK_OPTIONS = ('hip_spring', 'initial_speed', 'initial_leg_split', 'forward_threshold',
+                       'normalise')
+TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
+FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+  """One rollout: a task, a distance goal [m] counted from time `goal_from` [s], a time limit [s],
+  a seed. The rollout stops early once the goal is reached."""
+  task: str
+  task_kwargs: dict
+  distance: float = float('inf')
+  goal_from: float = 0.0
+  time_limit: float = 90.0
+  seed: int = 0
+  label: dict = dataclasses.field(default_factory=dict)  # copied into the result row
+
+
+_POLICY = None
+
+
+def _load_worker_policy(path):
+  global _POLICY
+  import torch  # pylint: disable=g-import-not-at-top
+  torch.set_num_threads(1)
+  _POLICY = policy_lib.load(path)
+
+
+def environment_options(policy):
+  """The task options a policy was trained with (initial state, hip springs, reward reading),
+  from its sidecar; experiments run from that initial state, as §3.1 does ("from the initial
+  state"). Built-in policies have none."""
+  config = policy.meta.get('config', {})
+  return {name: config[name] for name in POLICY_TASK_OPTIONS if name in config}
+
+
+def run_trial(trial, policy=None):
+  """(label + Episode fields, Trace) of one `Trial` with `policy` (default: the worker's)."""
+  policy = policy or _POLICY
+  kwargs = {**environment_options(policy), **trial.task_kwargs}
+  env = suite.load('passive_biped', trial.task, task_kwargs=dict(random=trial.seed, **kwargs),
+                   environment_kwargs={'time_limit': trial.time_limit})
+  recorder = Recorder()
+  origin = []  # hip x when the goal starts counting
+
+  def reached(e):
+    if not origin and e.physics.time() >= trial.goal_from - 1e-9:
+      origin.append(evaluation.hip_x(e))
+    return bool(origin) and evaluation.hip_x(e) - origin[0] >= trial.distance
+
+  episode = evaluation.run_episode(env, policy, until=reached, recorder=recorder)
+  covered = episode.distance - origin[0] if origin else 0.0
+  env.close()
+  row = dict(trial.label, distance=episode.distance, duration=episode.duration,
+             fell=int(episode.fell), covered=covered, reached=int(covered >= trial.distance))
+  return row, recorder.trace()
+
+
+def run_trials(trials, policy_path, workers, name):
+  """Runs `trials` on `workers` processes, showing progress; results in input order."""
+  results = [None] * len(trials)
+  context = multiprocessing.get_context('fork')
+  with context.Pool(workers, initializer=_load_worker_policy, initargs=(policy_path,)) as pool:
+    start = time.time()
+    progress = ProgressLine(every=2.0)
+    jobs = pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
+    for done, (i, result) in enumerate(jobs, 1):
+      results[i] = result
+      progress.show(f'[{name}] {done}/{len(trials)} trials, {time.time() - start:.0f} s',
+                    force=done == len(trials))
+  progress.close()
+  return results
+
+
+def _indexed_trial(item):
+  i, trial = item
+  return i, run_trial(trial)
+
+
+def measure(row, trace, skip):
+  """`row` plus the gait summary of `trace` after `skip` seconds (NaNs when too short)."""
+  try:
+    summary = dataclasses.asdict(gait.summarise(trace, skip))
+  except ValueError:
+    summary = {field.name: float('nan') for field in dataclasses.fields(gait.Summary)}
+    summary['gait'] = 'none'
+  summary.pop('distance')
+  summary.pop('duration')
+  return {**row, **summary}
+
+
+def last_ramp_start(profile):
+  """[s] at which the last ramp of a transition `profile` starts."""
+  return suite.RAMP_START + (suite.RETURN_DELAY if profile == 'walk_run_walk' else 0.0)
+
+
+def transition_trial(profile, task_kwargs=None, label=None):
+  """A `Trial` of a transition `profile` that ends 10 s after its last ramp starts."""
+  return Trial('transition', {'profile': profile, **(task_kwargs or {})},
+               time_limit=last_ramp_start(profile) + 10.0,
+               label={'profile': profile, **(label or {})})
+
+
+def final_gait(trace):
+  """The gait class of a transition trace's last FINAL_WINDOW seconds, all after its ramps."""
+  final = trace.time >= trace.time[-1] - FINAL_WINDOW
+  return gait.classify(trace.contacts[final]), final
+
+
+@contextlib.contextmanager
+def staged(out):
+  """A temporary folder beside `out` whose files move into `out` only if the block succeeds."""
+  parent = os.path.dirname(os.path.abspath(out))
+  os.makedirs(parent, exist_ok=True)
+  stage = tempfile.mkdtemp(dir=parent, prefix='.rollout-')
+  try:
+    yield stage
+    os.makedirs(out, exist_ok=True)
+    for entry in os.listdir(stage):
+      target = os.path.join(out, entry)
+      if os.path.isdir(target):
+        shutil.rmtree(target)
+      os.replace(os.path.join(stage, entry), target)
+  finally:
+    shutil.rmtree(stage, ignore_errors=True)

@@ -1,0 +1,112 @@
+"""The gate's judgement on synthetic trial rows: each criterion fails when, and only when, its
+own rows break it; and the trials it asks for."""
+
+import pytest
+
+from agents import policy
+from agents.experiments import gate, trials
+from agents.sac import Actor
+
+
+def passing_rows(start='default'):
+  rows = [dict(check='walk', start=start, omega_v=0.0, fell=0, reached=1, distance=30.0,
+               gait='walk', mean_speed=0.55),
+          dict(check='run', start=start, omega_v=2.5, fell=0, reached=1, distance=30.0,
+               gait='run', mean_speed=3.0)]
+  for w in gate.SWEEP_COMMANDS:
+    rows.append(dict(check='sweep', start=start, omega_v=w, fell=0, reached=1, distance=30.0,
+                     gait='walk' if w < 0.3 else 'run' if w > 0.8 else 'transient',
+                     mean_speed=0.5 + 1.2 * w))
+  rows += [dict(check='transition', start=start, profile=p, fell=0, final_gait=g)
+           for p, g in trials.TRANSITIONS.items()]
+  rows += [dict(check='steps', start=start, gait=g, step_height_mm=mm, fell=0, reached=1)
+           for g, top in gate.STEP_MAX_MM.items() for mm in range(top + 1)]
+  return rows
+
+
+def verdicts(rows):
+  return {(c.name, c.start): c.passed for c in gate.judge(rows)}
+
+
+def change(rows, match, **values):
+  """`rows` with `values` set in the one row that has every item of `match`."""
+  hits = [r for r in rows if all(r.get(k) == v for k, v in match.items())]
+  assert len(hits) == 1, match
+  hits[0].update(values)
+  return rows
+
+
+def test_synthetic_rows_of_a_good_policy_pass_every_check():
+  checks = gate.judge(passing_rows())
+  assert [c.name for c in checks] == ['walk', 'run', 'sweep', 'transition', 'steps walk',
+                                      'steps run']
+  assert all(c.passed for c in checks), gate.table(checks)
+  assert 'strictly rising' in checks[2].detail
+
+
+W0, W_LAST = gate.SWEEP_COMMANDS[0], gate.SWEEP_COMMANDS[-1]
+MIDDLE = gate.SWEEP_COMMANDS[15]
+
+
+@pytest.mark.parametrize('failing, match, values', [
+    ('walk', dict(check='walk'), dict(fell=1)),
+    ('walk', dict(check='walk'), dict(reached=0, distance=12.0)),
+    ('walk', dict(check='walk'), dict(mean_speed=0.35)),
+    ('walk', dict(check='walk'), dict(mean_speed=0.85)),
+    ('walk', dict(check='walk'), dict(gait='transient')),
+    ('run', dict(check='run'), dict(mean_speed=1.7)),
+    ('run', dict(check='run'), dict(gait='walk')),
+    ('run', dict(check='run'), dict(fell=1)),
+    ('sweep', dict(check='sweep', omega_v=MIDDLE), dict(fell=1)),
+    ('sweep', dict(check='sweep', omega_v=MIDDLE), dict(reached=0)),
+    ('sweep', dict(check='sweep', omega_v=MIDDLE), dict(mean_speed=0.5 + 1.2 * MIDDLE - 0.3)),
+    ('sweep', dict(check='sweep', omega_v=W0), dict(gait='transient')),
+    ('sweep', dict(check='sweep', omega_v=W_LAST), dict(gait='transient')),
+    ('transition', dict(check='transition', profile='walk_to_run'), dict(final_gait='walk')),
+    ('transition', dict(check='transition', profile='run_to_walk'), dict(final_gait='transient')),
+    ('transition', dict(check='transition', profile='walk_run_walk'), dict(fell=1)),
+    ('steps walk', dict(check='steps', gait='walk', step_height_mm=10), dict(fell=1)),
+    ('steps walk', dict(check='steps', gait='walk', step_height_mm=0), dict(reached=0)),
+    ('steps run', dict(check='steps', gait='run', step_height_mm=1), dict(fell=1)),
+])
+def test_each_criterion_fails_on_its_own_rows_only(failing, match, values):
+  result = verdicts(change(passing_rows(), match, **values))
+  assert result.pop((failing, 'default')) is False
+  assert all(result.values()), result
+
+
+def test_a_small_dip_in_the_sweep_passes_and_is_reported():
+  rows = change(passing_rows(), dict(check='sweep', omega_v=MIDDLE),
+                mean_speed=0.5 + 1.2 * gate.SWEEP_COMMANDS[14] - 0.1)
+  (sweep,) = [c for c in gate.judge(rows) if c.name == 'sweep']
+  assert sweep.passed and '1 dips' in sweep.detail
+
+
+def test_a_failure_from_one_start_fails_that_start_only():
+  rows = passing_rows('default') + change(passing_rows('trained'),
+                                          dict(check='run', start='trained'), fell=1)
+  result = verdicts(rows)
+  assert result.pop(('run', 'trained')) is False
+  assert all(result.values()) and len(result) == 11
+
+
+def test_the_gate_runs_from_the_default_start_and_the_policy_s_own(tmp_path):
+  own = str(tmp_path / 'own.safetensors')
+  policy.save(own, Actor(14, 2, 8), {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'})
+  starts = gate.starts(policy.load(own))
+  assert starts == {'default': {'initial_speed': 0.0, 'initial_leg_split': 0.2},
+                    'trained': {'initial_speed': 0.5, 'initial_leg_split': 0.2}}
+  assert list(gate.starts(policy.load('zero'))) == ['default']
+  full = gate.trials(starts)
+  assert len(full) == 2 * (2 + len(gate.SWEEP_COMMANDS) + 3 + 11 + 9)
+  assert {t.task_kwargs['initial_speed'] for t in full if t.label['start'] == 'trained'} == {0.5}
+  screen = gate.trials(starts, screen=True)
+  assert [(t.label['check'], t.label['start']) for t in screen] == [
+      ('walk', 'default'), ('run', 'default'), ('walk', 'trained'), ('run', 'trained')]
+
+
+def test_the_zero_policy_fails_the_screen_for_its_reasons():
+  checks, passed = gate.evaluate('zero', workers=2, screen=True)
+  assert not passed
+  assert [(c.name, c.passed) for c in checks] == [('walk', False), ('run', False)]
+  assert checks[0].detail.startswith('fell') and 'class none' in checks[1].detail
