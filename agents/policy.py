@@ -28,8 +28,9 @@ def sidecar_path(path):
   return os.path.splitext(path)[0] + '.json'
 
 
-def save(path, actor, config=None):
-  """Writes `actor`'s weights to `path` (.safetensors) and its description beside it (.json)."""
+def save(path, actor, config=None, extra=None):
+  """Writes `actor`'s weights to `path` (.safetensors) and its description beside it (.json):
+  the run's `config`, and the items of `extra` (such as the gate's verdict) at the top level."""
   meta = {
       'format': FORMAT,
       'observation': list(observation.STATE_NAMES),
@@ -37,6 +38,7 @@ def save(path, actor, config=None):
       'action_scale_newton': ACTUATOR_FORCE,
       'hidden': actor.head.in_features,
       'config': config or {},
+      **(extra or {}),
   }
   state = {k: v.detach().contiguous() for k, v in actor.state_dict().items()}
   write_atomically(path, lambda tmp: safetensors.torch.save_file(state, tmp))

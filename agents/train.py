@@ -4,8 +4,10 @@ r"""Trains SAC on the passive biped with the curriculum of Table 2.
     python -m agents.train --workdir=runs/paper --resume      # continue after a stop
 
 Writes to --workdir: `log.csv` (one row per episode), `eval.csv` (periodic evaluation at
-ω_v ∈ {0, 1, 2.5}), `checkpoint.pt` (+ `replay.pt`) every --checkpoint_every steps, and the
-current actor as `policy.safetensors` + `policy.json`. A progress line goes to stderr.
+ω_v ∈ {0, 1, 2.5}, and the gate's verdict), `checkpoint.pt` (+ `replay.pt`) every
+--checkpoint_every steps, the current actor as `policy.safetensors` + `policy.json`, and the
+first evaluated actor that passes the gate as `best.safetensors` + `best.json`. A progress
+line goes to stderr.
 
 The actor's half of each update runs in a second process while this one computes the
 critics' half (`agents.actor_worker`); the environment may step in another (`agents.collector`);
@@ -16,6 +18,8 @@ import csv
 import dataclasses
 import json
 import os
+import shutil
+import tempfile
 import time
 
 import torch
@@ -25,6 +29,7 @@ import biped_suite
 from agents import checkpoint, csvfile, evaluation, malloc, policy
 from agents.actor_worker import ActorWorker
 from agents.collector import Collector, CollectorProcess, unpack
+from agents.experiments import gate
 from agents.progress import ProgressLine, training_status
 from agents.replay import Replay
 from agents.sac import SAC, Config
@@ -69,6 +74,10 @@ flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is belo
 flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
 flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
 flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
+flags.DEFINE_bool('gate', True,
+                  'At each evaluation until one passes, run the gate (agents.experiments.gate) '
+                  'on the current actor, stopping at its first failing stage; keep the first '
+                  'actor that passes as best.safetensors.')
 flags.DEFINE_float('progress_every', 5.0, 'Seconds between progress lines.')
 flags.DEFINE_enum('collector', 'inline', ['process', 'inline'],
                   'Step the environment in this process (inline) or in a second one, beside the '
@@ -84,7 +93,9 @@ SPEED_ONLY = {'collector', 'actor_gradients'}
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
-EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'episode_return')
+EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'episode_return',
+               'gate', 'time_to_gate_steps', 'time_to_gate_s')
+BEST = 'best.safetensors'  # the first evaluated actor that passes the gate
 
 
 def build_curriculum(flag_values):
@@ -150,6 +161,19 @@ def evaluate(agent, flag_values, seed):
   return results
 
 
+def gate_actor(actor, workdir, run_config):
+  """(passed, checks) of the gate on `actor` with the run's sidecar config, run in this
+  process stage by stage until a stage fails."""
+  folder = tempfile.mkdtemp(dir=workdir, prefix='.gate-')
+  try:
+    path = os.path.join(folder, 'candidate.safetensors')
+    policy.save(path, actor, run_config)
+    checks, passed = gate.evaluate(path, workers=1, stop_early=True)
+  finally:
+    shutil.rmtree(folder)
+  return passed, checks
+
+
 def train(flag_values):
   """The training loop; returns the SAC agent."""
   workdir = flag_values.workdir
@@ -188,6 +212,7 @@ def train(flag_values):
     raise ValueError(f'{workdir} holds a checkpoint of an earlier run: pass --resume to '
                      'continue it, or use another --workdir')
   last_eval = 0
+  time_to_gate = None  # {'steps', 'wall_s'} of the first actor that passed the gate
   if resuming:
     state = checkpoint.load(ckpt_path)
     # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
@@ -203,6 +228,7 @@ def train(flag_values):
     agent.load_state_dict(state['agent'])
     step, episode, wall_before = state['step'], state['episode'], state['wall_s']
     last_eval = state.get('last_eval', step)
+    time_to_gate = state.get('time_to_gate')
     torch.set_rng_state(state['torch_rng'])
     _load_replay(replay, replay_path, step)
     logging.info('resumed at step %d (episode %d)', step, episode)
@@ -220,7 +246,8 @@ def train(flag_values):
     checkpoint.save(replay_path, {**replay.state_dict(), 'step': step})
     checkpoint.save(ckpt_path, {
         'agent': agent.state_dict(), 'step': step, 'episode': episode, 'last_eval': last_eval,
-        'wall_s': wall_before + time.time() - start, 'config': run_config,
+        'time_to_gate': time_to_gate, 'wall_s': wall_before + time.time() - start,
+        'config': run_config,
         'torch_rng': torch.get_rng_state(), **collector.state()})
     policy.save(os.path.join(workdir, 'policy.safetensors'), agent.actor, run_config)
 
@@ -305,10 +332,21 @@ def train(flag_values):
         window_start, window_updates = now, 0
         ep_return, ep_length, ep_speed = 0.0, 0, 0.0
         if step - last_eval >= flag_values.eval_every or step >= total:
+          verdict = ''
+          if flag_values.gate and time_to_gate is None:
+            passed, checks = gate_actor(agent.actor, workdir, run_config)
+            verdict = 'pass' if passed else 'fail: ' + ', '.join(
+                f'{c.name} ({c.start})' for c in checks if not c.passed)
+            if passed:
+              time_to_gate = {'steps': step, 'wall_s': round(wall_before + time.time() - start)}
+              policy.save(os.path.join(workdir, BEST), agent.actor, run_config,
+                          {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
+              logging.info('step %d: the gate passes; %s written', step, BEST)
           for command, result in evaluate(agent, flag_values, flag_values.seed):
             eval_log.write(dict(step=step, phase=phase.name, omega_v=command,
                                 distance=result.distance, mean_speed=result.mean_speed,
-                                fell=int(result.fell), episode_return=result.episode_return))
+                                fell=int(result.fell), episode_return=result.episode_return,
+                                gate=verdict, **_gate_columns(time_to_gate)))
           last_eval = step
         if step - last_checkpoint >= flag_values.checkpoint_every or step >= total:
           save_checkpoint()
@@ -338,6 +376,13 @@ def train(flag_values):
     if writer is not None:
       writer.close()
   return agent
+
+
+def _gate_columns(time_to_gate):
+  """eval.csv's time-to-gate cells: empty until the gate has passed."""
+  if time_to_gate is None:
+    return {'time_to_gate_steps': '', 'time_to_gate_s': ''}
+  return {'time_to_gate_steps': time_to_gate['steps'], 'time_to_gate_s': time_to_gate['wall_s']}
 
 
 def _init_agent(agent, path):

@@ -38,10 +38,10 @@ def change(rows, match, **values):
 
 def test_synthetic_rows_of_a_good_policy_pass_every_check():
   checks = gate.judge(passing_rows())
-  assert [c.name for c in checks] == ['walk', 'run', 'sweep', 'transition', 'steps walk',
+  assert [c.name for c in checks] == ['walk', 'run', 'transition', 'sweep', 'steps walk',
                                       'steps run']
   assert all(c.passed for c in checks), gate.table(checks)
-  assert 'strictly rising' in checks[2].detail
+  assert 'strictly rising' in checks[3].detail
 
 
 W0, W_LAST = gate.SWEEP_COMMANDS[0], gate.SWEEP_COMMANDS[-1]
@@ -100,13 +100,13 @@ def test_the_gate_runs_from_the_default_start_and_the_policy_s_own(tmp_path):
   full = gate.trials(starts)
   assert len(full) == 2 * (2 + len(gate.SWEEP_COMMANDS) + 3 + 11 + 9)
   assert {t.task_kwargs['initial_speed'] for t in full if t.label['start'] == 'trained'} == {0.5}
-  screen = gate.trials(starts, screen=True)
+  screen = gate.trials(starts, stages=('steady',))
   assert [(t.label['check'], t.label['start']) for t in screen] == [
       ('walk', 'default'), ('run', 'default'), ('walk', 'trained'), ('run', 'trained')]
 
 
-def test_the_zero_policy_fails_the_screen_for_its_reasons():
-  checks, passed = gate.evaluate('zero', workers=2, screen=True)
+def test_the_zero_policy_fails_the_first_stage_and_stops_there():
+  checks, passed = gate.evaluate('zero', workers=2, stop_early=True)
   assert not passed
   assert [(c.name, c.passed) for c in checks] == [('walk', False), ('run', False)]
   assert checks[0].detail.startswith('fell') and 'class none' in checks[1].detail

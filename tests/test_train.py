@@ -18,13 +18,14 @@ from absl.testing import flagsaver
 import biped_suite
 from biped_suite import curriculum, rewards
 from agents import checkpoint, policy, sac, train
+from agents.experiments import gate
 from agents.collector import ActorCopy, Collector, CollectorProcess, unpack
 from agents.replay import Replay
 from agents.sac import SAC, Actor, Config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAST = dict(learning_starts=100, checkpoint_every=150, eval_every=10**9, replay_size=5000,
-            progress_every=0.5)
+            progress_every=0.5, gate=False)
 
 
 @pytest.fixture(autouse=True, scope='module')
@@ -68,6 +69,48 @@ def test_evaluation_rows_cover_the_three_commands(tmp_path):
   assert [float(r.split(',')[2]) for r in rows[:3]] == [0.0, 1.0, 2.5]
 
 
+def evaluations(workdir):
+  """eval.csv's rows, one per evaluation (its first command's)."""
+  with open(workdir / 'eval.csv') as f:
+    rows = list(csv.DictReader(f))
+  assert [float(r['omega_v']) for r in rows] == list(train.EVAL_COMMANDS) * (len(rows) // 3)
+  return rows[::3]
+
+
+def test_the_gate_runs_at_evaluations_and_an_untrained_actor_fails_it(tmp_path):
+  run_in_process(tmp_path, total_steps=300, eval_every=100, gate=True)
+  rows = evaluations(tmp_path)
+  assert len(rows) >= 2
+  assert all(r['gate'].startswith('fail: walk (') for r in rows), rows[0]['gate']
+  assert all(r['time_to_gate_steps'] == '' for r in rows)
+  assert not (tmp_path / train.BEST).exists()
+  assert not [name for name in os.listdir(tmp_path) if name.startswith('.gate-')]
+
+
+def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path, monkeypatch):
+  calls = []
+
+  def fake_gate(actor, workdir, run_config):  # fails once, then passes
+    calls.append(len(calls))
+    check = gate.Check('walk', 'default', len(calls) >= 2, 'synthetic')
+    return check.passed, [check]
+  monkeypatch.setattr(train, 'gate_actor', fake_gate)
+  run_in_process(tmp_path, total_steps=500, eval_every=50, gate=True)
+  assert calls == [0, 1]  # not run again once passed
+  first, second, *later = evaluations(tmp_path)
+  assert later, 'the run should evaluate after the pass too'
+  assert (first['gate'], first['time_to_gate_steps']) == ('fail: walk (default)', '')
+  assert (second['gate'], second['time_to_gate_steps']) == ('pass', second['step'])
+  assert all((r['gate'], r['time_to_gate_steps']) == ('', second['step']) for r in later)
+  best = policy.load(str(tmp_path / train.BEST))
+  assert best.meta['time_to_gate']['steps'] == int(second['step'])
+  assert best.meta['time_to_gate']['wall_s'] == int(second['time_to_gate_s'])
+  assert '| walk | default | pass | synthetic |' in best.meta['gate']
+  assert best.meta['config']['total_steps'] == 500
+  state = checkpoint.load(str(tmp_path / 'checkpoint.pt'))
+  assert state['time_to_gate']['steps'] == int(second['step'])
+
+
 def test_resume_refuses_changed_flags_and_stale_workdirs(tmp_path):
   run_in_process(tmp_path, total_steps=200)
   with pytest.raises(ValueError, match='seed'):
@@ -98,7 +141,7 @@ def binary(workdir, total_steps):
   # Checkpoints land before and after learning starts (step 300), so a kill can hit either.
   args = [sys.executable, '-m', 'agents.train', f'--workdir={workdir}',
           f'--total_steps={total_steps}', '--learning_starts=300', '--checkpoint_every=100',
-          '--eval_every=1000000', '--replay_size=5000', '--resume']
+          '--eval_every=1000000', '--replay_size=5000', '--resume', '--nogate']
   return args
 
 

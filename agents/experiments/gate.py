@@ -14,8 +14,9 @@
 
 Every check runs from two starts: `default`, the initial state of `suite.load` (at rest, legs
 split 0.2 rad), and `trained`, the policy's own training start from its sidecar; a policy
-trained from the default start runs once. The `screen` (walk and run only) is the cheap form
-that training runs at each evaluation before the full gate.
+trained from the default start runs once. The checks are grouped in STAGES, cheapest first;
+training's cheap form of the gate runs them stage by stage and stops at the first that fails
+(`stop_early`), so that a policy that cannot yet walk costs a few trials.
 """
 
 import dataclasses
@@ -36,6 +37,7 @@ STEP_MAX_MM = {'walk': 10, 'run': 8}           # §3.4's largest steps crossed i
 COMMANDS = {'walk': suite.WALK_COMMAND, 'run': suite.RUN_COMMAND}
 DEFAULT_START = {'initial_speed': tasks.INITIAL_SPEED, 'initial_leg_split': tasks.INITIAL_LEG_SPLIT}
 SKIP = 2.0                                     # [s] of start-up left out of gait measures
+STAGES = ('steady', 'transition', 'sweep', 'steps')  # cheapest first; 'steady' is the screen
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,25 +59,30 @@ def starts(policy):
   return result
 
 
-def trials(start_kwargs, screen=False):
-  """The gate's `Trial`s, each labelled with its check, from each start."""
+def trials(start_kwargs, stages=STAGES):
+  """The gate's `Trial`s of `stages`, stage by stage, each labelled with its check and start."""
   result = []
-  for start, kwargs in start_kwargs.items():
-    def constant(check, omega_v, **label):
-      task, task_kwargs = evaluation.constant_command(omega_v, **kwargs)
-      return trials_lib.Trial(task, task_kwargs, distance=DISTANCE, time_limit=TIME_LIMIT,
-                           label=dict(check=check, start=start, omega_v=omega_v, **label))
-    result += [constant(name, COMMANDS[name]) for name in ('walk', 'run')]
-    if screen:
-      continue
-    result += [constant('sweep', float(w)) for w in SWEEP_COMMANDS]
-    result += [trials_lib.transition_trial(p, kwargs, dict(check='transition', start=start))
-               for p in trials_lib.TRANSITIONS]
-    result += [trials_lib.Trial('stepped_terrain', dict(step_height=mm / 1000,
-                                                     command=COMMANDS[g], **kwargs),
-                             distance=DISTANCE, time_limit=TIME_LIMIT,
-                             label=dict(check='steps', start=start, gait=g, step_height_mm=mm))
-               for g in ('walk', 'run') for mm in range(STEP_MAX_MM[g] + 1)]
+  for stage in stages:
+    for start, kwargs in start_kwargs.items():
+      def constant(check, omega_v):
+        task, task_kwargs = evaluation.constant_command(omega_v, **kwargs)
+        return trials_lib.Trial(task, task_kwargs, distance=DISTANCE, time_limit=TIME_LIMIT,
+                                label=dict(check=check, start=start, omega_v=omega_v))
+      if stage == 'steady':
+        result += [constant(name, COMMANDS[name]) for name in ('walk', 'run')]
+      elif stage == 'transition':
+        result += [trials_lib.transition_trial(p, kwargs, dict(check='transition', start=start))
+                   for p in trials_lib.TRANSITIONS]
+      elif stage == 'sweep':
+        result += [constant('sweep', float(w)) for w in SWEEP_COMMANDS]
+      elif stage == 'steps':
+        result += [trials_lib.Trial(
+            'stepped_terrain', dict(step_height=mm / 1000, command=COMMANDS[g], **kwargs),
+            distance=DISTANCE, time_limit=TIME_LIMIT,
+            label=dict(check='steps', start=start, gait=g, step_height_mm=mm))
+                   for g in ('walk', 'run') for mm in range(STEP_MAX_MM[g] + 1)]
+      else:
+        raise ValueError(f'unknown gate stage {stage!r}; valid: {STAGES}')
   return result
 
 
@@ -151,23 +158,37 @@ def _steps(rows, start, name):
   return Check(f'steps {name}', start, not failed, detail)
 
 
-def judge(rows, screen=False):
-  """The `Check`s of the gate's trial rows (see `outcome`), start by start."""
+def judge(rows):
+  """The `Check`s of the gate's trial rows (see `outcome`): those of every stage and start the
+  rows hold, stage by stage."""
+  judges = {'steady': lambda start: [_steady(rows, 'walk', start), _steady(rows, 'run', start)],
+            'transition': lambda start: [_transitions(rows, start)],
+            'sweep': lambda start: [_sweep(rows, start)],
+            'steps': lambda start: [_steps(rows, start, 'walk'), _steps(rows, start, 'run')]}
+  stage_of = {'walk': 'steady', 'run': 'steady'}
+  present = {stage_of.get(r['check'], r['check']) for r in rows}
   checks = []
-  for start in dict.fromkeys(r['start'] for r in rows):
-    checks += [_steady(rows, 'walk', start), _steady(rows, 'run', start)]
-    if not screen:
-      checks += [_sweep(rows, start), _transitions(rows, start),
-                 _steps(rows, start, 'walk'), _steps(rows, start, 'run')]
+  for stage in (s for s in STAGES if s in present):
+    for start in dict.fromkeys(r['start'] for r in rows):
+      checks += judges[stage](start)
   return checks
 
 
-def evaluate(policy_path, workers=2, screen=False):
-  """(checks, passed) of the policy file at `policy_path`."""
+def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
+  """(checks, passed) of the policy file at `policy_path` over `stages`; with `stop_early`,
+  the stages after the first that fails are not run (and the gate fails)."""
+  if not stages:
+    raise ValueError(f'no gate stages; valid: {STAGES}')
   policy = policy_lib.load(policy_path)
-  results = trials_lib.run_trials(trials(starts(policy), screen), policy_path, workers,
-                               'screen' if screen else 'gate')
-  checks = judge([outcome(row, trace) for row, trace in results], screen)
+  start_kwargs = starts(policy)
+  rows = []
+  for group in ([[s] for s in stages] if stop_early else [list(stages)]):
+    results = trials_lib.run_trials(trials(start_kwargs, group), policy_path, workers,
+                                    f'gate: {", ".join(group)}')
+    rows += [outcome(row, trace) for row, trace in results]
+    checks = judge(rows)
+    if stop_early and not all(c.passed for c in checks):
+      return checks, False
   return checks, all(c.passed for c in checks)
 
 

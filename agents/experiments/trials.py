@@ -78,13 +78,19 @@ def run_trial(trial, policy=None):
 
 
 def run_trials(trials, policy_path, workers, name):
-  """Runs `trials` on `workers` processes, showing progress; results in input order."""
+  """Runs `trials` on `workers` processes (1: in this one), showing progress; results in input
+  order."""
   results = [None] * len(trials)
-  context = multiprocessing.get_context('fork')
-  with context.Pool(workers, initializer=_load_worker_policy, initargs=(policy_path,)) as pool:
-    start = time.time()
-    progress = ProgressLine(every=2.0)
-    jobs = pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
+  start = time.time()
+  progress = ProgressLine(every=2.0)
+  with contextlib.ExitStack() as stack:
+    if workers == 1:  # no fork: a trainer with torch threads and worker processes calls this
+      policy = policy_lib.load(policy_path)
+      jobs = ((i, run_trial(trial, policy)) for i, trial in enumerate(trials))
+    else:
+      pool = stack.enter_context(multiprocessing.get_context('fork').Pool(
+          workers, initializer=_load_worker_policy, initargs=(policy_path,)))
+      jobs = pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
     for done, (i, result) in enumerate(jobs, 1):
       results[i] = result
       progress.show(f'[{name}] {done}/{len(trials)} trials, {time.time() - start:.0f} s',
