@@ -1,4 +1,4 @@
-"""biped_suite: a dm_control composer domain for the passive biped of Kawakami et al. (2022)."""
+"""biped_suite: a dm_control composer domain for the passive biped of Koseki et al. (2023)."""
 
 from biped_suite.energy import Energies, energies
 from biped_suite.observation import (ACTION_SIZE, OBSERVATION_SIZE, STATE_NAMES, flatten,

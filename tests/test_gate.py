@@ -19,7 +19,7 @@ def passing_rows(start='default'):
                      mean_speed=0.5 + 1.2 * w))
   rows += [dict(check='transition', start=start, profile=p, fell=0, final_gait=g)
            for p, g in trials.TRANSITIONS.items()]
-  rows += [dict(check='steps', start=start, gait=g, step_height_mm=mm, fell=0, reached=1)
+  rows += [dict(check='steps', start=start, commanded=g, step_height_mm=mm, fell=0, reached=1)
            for g, top in gate.STEP_MAX_MM.items() for mm in range(top + 1)]
   return rows
 
@@ -65,9 +65,9 @@ MIDDLE = gate.SWEEP_COMMANDS[15]
     ('transition', dict(check='transition', profile='walk_to_run'), dict(final_gait='walk')),
     ('transition', dict(check='transition', profile='run_to_walk'), dict(final_gait='transient')),
     ('transition', dict(check='transition', profile='walk_run_walk'), dict(fell=1)),
-    ('steps walk', dict(check='steps', gait='walk', step_height_mm=10), dict(fell=1)),
-    ('steps walk', dict(check='steps', gait='walk', step_height_mm=0), dict(reached=0)),
-    ('steps run', dict(check='steps', gait='run', step_height_mm=1), dict(fell=1)),
+    ('steps walk', dict(check='steps', commanded='walk', step_height_mm=10), dict(fell=1)),
+    ('steps walk', dict(check='steps', commanded='walk', step_height_mm=0), dict(reached=0)),
+    ('steps run', dict(check='steps', commanded='run', step_height_mm=1), dict(fell=1)),
 ])
 def test_each_criterion_fails_on_its_own_rows_only(failing, match, values):
   result = verdicts(change(passing_rows(), match, **values))
@@ -110,3 +110,10 @@ def test_the_zero_policy_fails_the_first_stage_and_stops_there():
   assert not passed
   assert [(c.name, c.passed) for c in checks] == [('walk', False), ('run', False)]
   assert checks[0].detail.startswith('fell') and 'class none' in checks[1].detail
+
+
+@pytest.mark.parametrize('stage', ['transition', 'sweep', 'steps'])
+def test_the_zero_policy_fails_every_stage_run_end_to_end(stage):
+  """Through the real trials, rows and judges: a policy that falls at once passes nothing."""
+  checks, passed = gate.evaluate('zero', workers=2, stages=(stage,))
+  assert not passed and checks and not any(c.passed for c in checks), gate.table(checks)

@@ -1,4 +1,4 @@
-<!-- The passive biped of Kawakami et al. (2022), Table 1. Units: m, kg, s, N, rad.
+<!-- The passive biped of Koseki, Kutsuzawa, Owaki and Hayashibe (2023), Table 1. Units: m, kg, s, N, rad.
 
 Sagittal-plane model: the hip segment (root) slides in x and z and pitches about y (theta,
 positive = leaning forward). Each leg hangs from a passive hip hinge (phi, positive = foot

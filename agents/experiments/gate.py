@@ -79,7 +79,7 @@ def trials(start_kwargs, stages=STAGES):
         result += [trials_lib.Trial(
             'stepped_terrain', dict(step_height=mm / 1000, command=COMMANDS[g], **kwargs),
             distance=DISTANCE, time_limit=TIME_LIMIT,
-            label=dict(check='steps', start=start, gait=g, step_height_mm=mm))
+            label=dict(check='steps', start=start, commanded=g, step_height_mm=mm))
                    for g in ('walk', 'run') for mm in range(STEP_MAX_MM[g] + 1)]
       else:
         raise ValueError(f'unknown gate stage {stage!r}; valid: {STAGES}')
@@ -87,11 +87,13 @@ def trials(start_kwargs, stages=STAGES):
 
 
 def outcome(row, trace):
-  """A trial's row with what the checks read: reached, fell, gait, mean_speed, final_gait."""
-  measured = trials_lib.measure(row, trace, SKIP)
+  """A trial's row with what its check reads: reached and fell; and the gait class and mean
+  speed (walk, run, sweep), or the final gait class (transition)."""
   if row['check'] == 'transition':
-    measured['final_gait'] = trials_lib.final_gait(trace)[0]
-  return measured
+    return dict(row, final_gait=trials_lib.final_gait(trace)[0])
+  if row['check'] == 'steps':
+    return row
+  return trials_lib.measure(row, trace, SKIP)
 
 
 def _steady(rows, name, start):
@@ -151,7 +153,7 @@ def _transitions(rows, start):
 
 def _steps(rows, start, name):
   rows = sorted((r for r in rows if r['check'] == 'steps' and r['start'] == start
-                 and r['gait'] == name), key=lambda r: r['step_height_mm'])
+                 and r['commanded'] == name), key=lambda r: r['step_height_mm'])
   failed = [r['step_height_mm'] for r in rows if r['fell'] or not r['reached']]
   detail = (f'fails at {", ".join(map(str, failed))} mm' if failed
             else f'0–{STEP_MAX_MM[name]} mm crossed')
