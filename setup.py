@@ -23,7 +23,8 @@ setuptools.setup(
         'matplotlib>=3.7',
     ],
     extras_require={
-        'test': ['pytest>=7'],
+        'sweep': ['ray>=2.9'],                # agents.sweep: many trainings, locally or on a cluster
+        'test': ['pytest>=7', 'ray>=2.9'],    # the tests cover agents.sweep too
         'bench': ['stable-baselines3>=2.0', 'gymnasium>=0.29'],
     },
 )

@@ -74,6 +74,8 @@ flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is belo
 flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
 flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
 flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
+flags.DEFINE_float('k_hip', None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).')
+flags.DEFINE_float('c_hip', None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).')
 flags.DEFINE_bool('gate', True,
                   'At each evaluation until one passes, run the gate (agents.experiments.gate) '
                   'on the current actor, stopping at its first failing stage; keep the first '
@@ -145,6 +147,7 @@ def task_kwargs(flag_values):
   return dict(normalise=flag_values.normalise, forward_threshold=flag_values.forward_threshold,
               initial_speed=flag_values.initial_speed,
               initial_leg_split=flag_values.initial_leg_split, hip_spring=flag_values.hip_spring,
+              k_hip=flag_values.k_hip, c_hip=flag_values.c_hip,
               low_command_probability=flag_values.low_command_probability)
 
 
@@ -200,7 +203,7 @@ def train(flag_values):
       'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
       'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
       'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from',
-      'low_command_probability', 'actor_gradients')}
+      'low_command_probability', 'actor_gradients', 'k_hip', 'c_hip')}
   run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
   run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
 

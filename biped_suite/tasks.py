@@ -32,7 +32,7 @@ class Locomotion(composer.Task):
   """The biped follows a speed command ω_v; reward Eq. 2–6; ends when |θ| > 1.4 rad."""
 
   def __init__(self, command, weights=FINAL_WEIGHTS, arena=None, hip_spring='leg_to_hip',
-               normalise=True, forward_threshold=0.0, initial_leg_split=INITIAL_LEG_SPLIT,
+               k_hip=None, c_hip=None, normalise=True, forward_threshold=0.0, initial_leg_split=INITIAL_LEG_SPLIT,
                initial_speed=INITIAL_SPEED, observation_noise=None):
     """Builds the task.
 
@@ -41,6 +41,7 @@ class Locomotion(composer.Task):
       weights: `rewards.RewardWeights` (a Table 2 row); can be changed between episodes.
       arena: a `composer.Arena`; `arenas.Flat()` by default.
       hip_spring: where the hip springs act, see `PassiveBiped`.
+      k_hip, c_hip: the hip springs' stiffness [N·m/rad] and damping [N·m·s/rad]; None: Table 1's.
       normalise: apply 1/(1+ω_v) to the reward (False is the ablation of Fig. 13B).
       forward_threshold: f_forward = −C1 when ẋ is below this [m/s]; the paper's is 0.
       initial_leg_split: φ_r = −φ_l at reset [rad].
@@ -61,7 +62,7 @@ class Locomotion(composer.Task):
     self._arena = arena if arena is not None else arenas.Flat()
     self._arena.mjcf_model.option.integrator = 'implicitfast'
     self._arena.mjcf_model.option.flag.energy = 'enable'  # MuJoCo sums E_t in C every step.
-    self._walker = PassiveBiped(hip_spring=hip_spring)
+    self._walker = PassiveBiped(hip_spring=hip_spring, k_hip=k_hip, c_hip=c_hip)
     self._arena.attach(self._walker)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=HOOK_TIMESTEP)
 

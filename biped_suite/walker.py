@@ -28,8 +28,6 @@ FOOT_RADIUS = LEG_LENGTH / 3  # r, radius of the arc-shaped foot [m].
 FOOT_SPHERE_RADIUS = 0.012    # radius of each of the 20 spheres that make the arc [m].
 ACTUATOR_FORCE = 600.0    # F, the largest force of each linear actuator [N].
 TOTAL_MASS = 40.0         # m_hip + 2·(m_thigh + m_tibia + m_foot) [kg].
-K_HIP = 25.0              # hip torsional spring [N·m/rad].
-C_HIP = 2.0               # hip torsional damper [N·m·s/rad].
 LEGS = ('r', 'l')
 HIP_SPRINGS = ('leg_to_hip', 'leg_to_leg')
 
@@ -41,7 +39,7 @@ def standing_height(phi):
 class PassiveBiped(composer.Entity):
   """The underactuated biped: passive spring-loaded hips, one linear actuator per leg."""
 
-  def _build(self, name='passive_biped', hip_spring='leg_to_hip'):
+  def _build(self, name='passive_biped', hip_spring='leg_to_hip', k_hip=None, c_hip=None):
     """Builds the walker.
 
     Args:
@@ -49,20 +47,27 @@ class PassiveBiped(composer.Entity):
       hip_spring: 'leg_to_hip' puts k_hip, c_hip between each leg and the hip segment (the
         default; it keeps the unactuated hip segment upright); 'leg_to_leg' puts them on a fixed
         tendon on phi_r - phi_l instead.
+      k_hip: hip spring stiffness [N·m/rad]; None: the model file's (Table 1: 25).
+      c_hip: hip damping [N·m·s/rad]; None: the model file's (Table 1: 2).
     """
     if hip_spring not in HIP_SPRINGS:
       raise ValueError(f'hip_spring must be one of {HIP_SPRINGS}, got {hip_spring!r}')
+    for label, value in (('k_hip', k_hip), ('c_hip', c_hip)):
+      if value is not None and not (np.isfinite(value) and value >= 0):
+        raise ValueError(f'{label} must be a finite value >= 0, got {value!r}')
     self._mjcf_root = mjcf.from_path(XML_PATH)
     self._mjcf_root.model = name
     self.hip_spring = hip_spring
     self._actuators = tuple(self._mjcf_root.find_all('actuator'))
     self._joints = tuple(self._mjcf_root.find_all('joint'))
+    hip = self._mjcf_root.find('default', 'hip').joint
+    stiffness = hip.stiffness if k_hip is None else float(k_hip)
+    damping = hip.damping if c_hip is None else float(c_hip)
+    hip.stiffness, hip.damping = stiffness, damping
     if hip_spring == 'leg_to_leg':
-      hip_default = self._mjcf_root.find('default', 'hip')
-      hip_default.joint.stiffness = 0
-      hip_default.joint.damping = 0
-      tendon = self._mjcf_root.tendon.add('fixed', name='hip_spring', stiffness=K_HIP,
-                                          damping=C_HIP, springlength=[0, 0])
+      hip.stiffness, hip.damping = 0, 0
+      tendon = self._mjcf_root.tendon.add('fixed', name='hip_spring', stiffness=stiffness,
+                                          damping=damping, springlength=[0, 0])
       tendon.add('joint', joint='hip_r', coef=1)
       tendon.add('joint', joint='hip_l', coef=-1)
 

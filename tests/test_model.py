@@ -110,3 +110,24 @@ def test_standalone_xml_compiles_to_the_same_body():
 def test_bad_hip_spring_is_rejected():
   with pytest.raises(ValueError, match='hip_spring'):
     walker.PassiveBiped(hip_spring='diagonal')
+
+
+@pytest.mark.parametrize('hip_spring', ['leg_to_hip', 'leg_to_leg'])
+def test_k_hip_and_c_hip_set_the_hip_springs_where_they_act(hip_spring):
+  env = suite.load('passive_biped', 'walk',
+                   task_kwargs=dict(hip_spring=hip_spring, k_hip=12.5, c_hip=0.5))
+  model = env.physics.model
+  hips = [model.name2id(PREFIX + f'hip_{leg}', 'joint') for leg in 'rl']
+  if hip_spring == 'leg_to_leg':
+    spring = model.name2id(PREFIX + 'hip_spring', 'tendon')
+    assert (model.tendon_stiffness[spring], model.tendon_damping[spring]) == (12.5, 0.5)
+    assert all(model.jnt_stiffness[j] == 0.0 for j in hips)
+  else:
+    assert all(model.jnt_stiffness[j] == 12.5 for j in hips)
+    assert all(model.dof_damping[model.jnt_dofadr[j]] == 0.5 for j in hips)
+
+
+@pytest.mark.parametrize('kwargs', [dict(k_hip=-1.0), dict(c_hip=float('nan'))])
+def test_bad_hip_spring_values_raise(kwargs):
+  with pytest.raises(ValueError, match='must be a finite value >= 0'):
+    suite.load('passive_biped', 'walk', task_kwargs=kwargs)

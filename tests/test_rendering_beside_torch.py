@@ -47,9 +47,10 @@ LIBRARIES = {'egl': 'libEGL', 'osmesa': 'libOSMesa'}
 @pytest.mark.parametrize('backend', sorted(LIBRARIES))
 def test_render_train_and_import_torch_compiler_in_one_process(backend):
   script = f'BACKEND_LIBRARY = {LIBRARIES[backend]!r}\n' + SCRIPT
+  # dm_control sets PYOPENGL_PLATFORM for the backend it loads; this process may hold another's.
+  env = {k: v for k, v in os.environ.items() if k != 'PYOPENGL_PLATFORM'}
   result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
-                          env={**os.environ, 'MUJOCO_GL': backend},
-                          timeout=300)
+                          env={**env, 'MUJOCO_GL': backend}, timeout=300)
   assert result.returncode == 0, f'exit {result.returncode}:\n{result.stderr[-3000:]}'
   if result.stdout.startswith('no-backend'):
     pytest.skip(f'MUJOCO_GL={backend} is not available here')

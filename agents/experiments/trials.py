@@ -18,8 +18,8 @@ from agents.progress import ProgressLine
 from biped_suite import gait, suite
 from biped_suite.trace import Recorder
 
-POLICY_TASK_OPTIONS = ('hip_spring', 'initial_speed', 'initial_leg_split', 'forward_threshold',
-                       'normalise')
+POLICY_TASK_OPTIONS = ('hip_spring', 'k_hip', 'c_hip', 'initial_speed', 'initial_leg_split',
+                       'forward_threshold', 'normalise')
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
 FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 

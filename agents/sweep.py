@@ -1,0 +1,198 @@
+r"""Studies of many training runs on Ray: seeds, the Fig. 13 ablations, body variants.
+
+    python -m agents.sweep --sweep=ablations --out=runs/fig13 --steps=300000 --seeds=0
+    python -m agents.sweep --sweep=seeds --out=runs/seeds --address=auto   # on a Ray cluster
+    python -m agents.sweep --sweep=ablations --out=runs/fig13 --summarise  # refresh the tables
+
+A sweep is a table of conditions, each a few `agents.train` flags (SWEEPS); a trial is one
+condition at one seed, run as the training binary itself (`python -m agents.train --resume`)
+in its own folder `OUT/<condition>-seed<k>/`, with the same checkpoints, gate and
+`best.safetensors`. Ray schedules the trials, as many at once as the CPUs allow
+(`--cpus_per_trial` each), and retries a trial whose process dies; it then resumes from its
+last checkpoint. A finished trial leaves `result.json`; running the same command again runs
+only the unfinished trials. `OUT` is plain storage: local, or shared (NFS) on a cluster.
+Results: `OUT/summary.md` and `OUT/fig13.png` (`agents.sweep_results`), refreshed as trials
+finish.
+"""
+
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from absl import app, flags
+
+from agents import sweep_results
+
+# Each condition's flags, added to the sweep's `base` and the command's --steps and --seed.
+SWEEPS = {
+    'seeds': {'base': {}, 'conditions': {'recipe': {}}},
+    # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
+    # range in LP1 and LP2; E without LP2; F without LP1.
+    'ablations': {'base': {'curriculum': 'scaled'}, 'conditions': {
+        'A': {},
+        'B': {'normalise': False},
+        'C': {'fixed_omega_v_range': '0,2.5'},
+        'D': {'fixed_omega_v_range': '1.5,2.5'},
+        'E': {'without_lp2': True},
+        'F': {'without_lp1': True},
+    }},
+    # The hip springs (Table 1: k_hip = 25 N·m/rad, c_hip = 2 N·m·s/rad, leg to hip).
+    'hip_spring': {'base': {'curriculum': 'scaled'}, 'conditions': {
+        'leg_to_hip': {},
+        'leg_to_leg': {'hip_spring': 'leg_to_leg'},
+        'k_hip_12.5': {'k_hip': 12.5},
+        'k_hip_50': {'k_hip': 50.0},
+        'c_hip_0.5': {'c_hip': 0.5},
+    }},
+}
+RESULT = 'result.json'   # a finished trial's marker and summary
+SETTINGS = 'sweep.json'  # the command's settings, checked on a re-run
+
+_SWEEP = flags.DEFINE_enum('sweep', None, list(SWEEPS), 'Which sweep to run.')
+_OUT = flags.DEFINE_string('out', None, 'Storage folder of the sweep (shared on a cluster).')
+_STEPS = flags.DEFINE_integer('steps', None, "Environment steps per trial (default: train's).")
+_SEEDS = flags.DEFINE_list('seeds', ['0', '1', '2'], 'Seeds of every condition.')
+_ADDRESS = flags.DEFINE_string('address', None, "A Ray cluster ('auto' or HOST:PORT); "
+                               'without it, a local Ray instance on this machine.')
+_CPUS = flags.DEFINE_float('cpus_per_trial', 2, 'CPUs Ray reserves for one trial (a training '
+                           'uses two: the trainer and its actor worker).')
+_RETRIES = flags.DEFINE_integer('retries', 3, 'Times Ray restarts a trial whose process dies.')
+_TRAIN_FLAGS = flags.DEFINE_list('train_flags', [], 'Extra agents.train flags for every trial, '
+                                 'e.g. eval_every=100000.')
+_SUMMARISE = flags.DEFINE_bool('summarise', False, 'Only rewrite summary.md and fig13.png.')
+
+
+def trials(sweep, seeds, steps=None, extra=None):
+  """{trial name: agents.train flags (name: value)} of `sweep` at `seeds`."""
+  if sweep not in SWEEPS:
+    raise ValueError(f'unknown sweep {sweep!r}; valid: {sorted(SWEEPS)}')
+  if not seeds:
+    raise ValueError('no seeds')
+  table = SWEEPS[sweep]
+  result = {}
+  for condition, condition_flags in table['conditions'].items():
+    for seed in seeds:
+      trial_flags = {**table['base'], **condition_flags, **(extra or {}), 'seed': int(seed)}
+      if steps is not None:
+        trial_flags['total_steps'] = int(steps)
+      result[f'{condition}-seed{int(seed)}'] = trial_flags
+  return result
+
+
+def command(workdir, trial_flags):
+  """The `agents.train` command line of one trial."""
+  args = [sys.executable, '-m', 'agents.train', f'--workdir={workdir}', '--resume']
+  for name, value in trial_flags.items():
+    if isinstance(value, bool):
+      args.append(f'--{name}' if value else f'--no{name}')
+    else:
+      args.append(f'--{name}={value}')
+  return args
+
+
+def _die_with_parent():
+  """In the child, before exec: SIGKILL it when its parent (the Ray worker) dies."""
+  ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1 (Linux)
+
+
+class TrialFailed(RuntimeError):
+  """A trial's training exited with an error; Ray retries it, and it resumes."""
+
+
+def run_trial(workdir, trial_flags):
+  """Runs one trial to its end (or finds it finished) and returns its result."""
+  done = os.path.join(workdir, RESULT)
+  if os.path.exists(done):
+    with open(done) as f:
+      return json.load(f)
+  os.makedirs(workdir, exist_ok=True)
+  with open(os.path.join(workdir, 'train.log'), 'a') as log:
+    code = subprocess.run(command(workdir, trial_flags), stdout=log, stderr=subprocess.STDOUT,
+                          preexec_fn=_die_with_parent, check=False).returncode
+  if code != 0:
+    raise TrialFailed(f'{workdir}: agents.train exited with {code} (train.log)')
+  result = sweep_results.trial_result(workdir)
+  sweep_results.write_json(done, result)
+  return result
+
+
+def check_settings(out, settings):
+  """Writes the sweep's settings into `out`, or checks them against a re-run's."""
+  path = os.path.join(out, SETTINGS)
+  if os.path.exists(path):
+    with open(path) as f:
+      stored = json.load(f)
+    if stored != settings:
+      raise ValueError(f'{out} holds a sweep with other settings ({stored}); use another --out')
+  else:
+    sweep_results.write_json(path, settings)
+
+
+def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_trial=2,
+              retries=3, poll=30.0):
+  """Runs every unfinished trial of `sweep` on Ray; returns {trial name: result}."""
+  import ray  # pylint: disable=import-outside-toplevel  (the optional extra)
+  out = os.path.abspath(out)
+  table = trials(sweep, seeds, steps, extra)
+  os.makedirs(out, exist_ok=True)
+  check_settings(out, {'sweep': sweep, 'seeds': [int(s) for s in seeds], 'steps': steps,
+                       'train_flags': extra or {}})
+  if address is None:
+    ray.init(include_dashboard=False, num_cpus=os.cpu_count(), log_to_driver=False)
+  else:
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)
+  try:
+    remote = ray.remote(num_cpus=cpus_per_trial, max_retries=retries,
+                        retry_exceptions=[TrialFailed])(run_trial)
+    pending = {remote.remote(os.path.join(out, name), trial_flags): name
+               for name, trial_flags in table.items()}
+    results = {}
+    while pending:
+      ready, _ = ray.wait(list(pending), timeout=poll)
+      for ref in ready:
+        name = pending.pop(ref)
+        results[name] = ray.get(ref)
+      sweep_results.write_summary(out, table)
+      print(sweep_results.progress_lines(out, table), flush=True)
+  finally:
+    ray.shutdown()
+  return results
+
+
+def _parse_train_flags(items):
+  """{name: value} from 'name=value' items."""
+  parsed = {}
+  for item in items:
+    name, sep, value = item.partition('=')
+    if not sep or not name:
+      raise app.UsageError(f'--train_flags takes name=value items, got {item!r}')
+    parsed[name.lstrip('-')] = value
+  return parsed
+
+
+def main(argv):
+  del argv
+  if not _SWEEP.value or not _OUT.value:
+    raise app.UsageError('--sweep and --out are required')
+  try:
+    seeds = [int(s) for s in _SEEDS.value]
+  except ValueError as e:
+    raise app.UsageError(f'--seeds takes integers, got {_SEEDS.value}') from e
+  table = trials(_SWEEP.value, seeds, _STEPS.value, _parse_train_flags(_TRAIN_FLAGS.value))
+  if _SUMMARISE.value:
+    print(sweep_results.write_summary(os.path.abspath(_OUT.value), table))
+    return
+  start = time.time()
+  run_sweep(_SWEEP.value, _OUT.value, seeds, _STEPS.value,
+            _parse_train_flags(_TRAIN_FLAGS.value), _ADDRESS.value, _CPUS.value,
+            _RETRIES.value)
+  print(f'{len(table)} trials done in {time.time() - start:.0f} s; '
+        f'{os.path.join(_OUT.value, sweep_results.SUMMARY)}')
+
+
+if __name__ == '__main__':
+  app.run(main)

@@ -1,0 +1,135 @@
+"""A sweep's results from its trial folders: `summary.md` (one row per trial) and `fig13.png`
+(the episode return against steps per condition, mean and spread over seeds, as Fig. 13).
+
+Reads only what `agents.train` writes (`checkpoint.pt`, `log.csv`, `eval.csv`, `best.json`),
+so it works while trials run and on finished sweeps alike; it does not need Ray.
+"""
+
+import json
+import os
+
+import numpy as np
+
+from agents import checkpoint, learning_curve
+from agents.atomic import write_atomically
+
+SUMMARY = 'summary.md'
+FIGURE = 'fig13.png'
+FINAL_EPISODES = 20      # the final return is the mean of the last this many episodes
+CURVE_BINS = 50          # steps bins of a learning curve
+
+
+def write_json(path, value):
+  def write(tmp):
+    with open(tmp, 'w') as f:
+      json.dump(value, f, indent=2)
+  write_atomically(path, write)
+
+
+def _rows(workdir, name):
+  path = os.path.join(workdir, name)
+  return learning_curve.read(path) if os.path.exists(path) else []
+
+
+def trial_result(workdir):
+  """What `summary.md` says of one trial folder (finished or not)."""
+  episodes = _rows(workdir, 'log.csv')
+  evals = _rows(workdir, 'eval.csv')
+  saved = os.path.join(workdir, checkpoint.CHECKPOINT)
+  state = checkpoint.load(saved) if os.path.exists(saved) else {}
+  result = {'steps': int(state.get('step', 0)), 'wall_s': float(state.get('wall_s', 0.0)),
+            'final_return': (float(np.mean([float(r['episode_return'])
+                                            for r in episodes[-FINAL_EPISODES:]]))
+                             if episodes else None),
+            'gate': False, 'time_to_gate': None, 'distances': {}}
+  if evals:
+    last = evals[-1]['step']
+    result['distances'] = {r['omega_v']: float(r['distance']) for r in evals
+                           if r['step'] == last}
+  best = os.path.join(workdir, 'best.json')
+  if os.path.exists(best):
+    with open(best) as f:
+      result.update(gate=True, time_to_gate=json.load(f).get('time_to_gate'))
+  return result
+
+
+def _condition(name):
+  return name.rsplit('-seed', 1)[0]
+
+
+def summary_lines(out, table):
+  """The Markdown table of every trial of `table` ({name: flags}) under `out`."""
+  lines = ['| condition | seed | steps | wall | gate | time to gate | final return | '
+           'distance ω_v = 0 / 1 / 2.5 [m] | state |', '|---|---|---|---|---|---|---|---|---|']
+  for name, trial_flags in table.items():
+    workdir = os.path.join(out, name)
+    r = trial_result(workdir)
+    state = ('done' if os.path.exists(os.path.join(workdir, 'result.json'))
+             else 'running' if r['steps'] else 'pending')
+    gate = r['time_to_gate']
+    to_gate = f'{gate["steps"]:,} steps, {gate["wall_s"] / 60:.0f} min' if gate else '–'
+    distances = ' / '.join(f'{v:.1f}' for v in r['distances'].values()) or '–'
+    final = f'{r["final_return"]:.1f}' if r['final_return'] is not None else '–'
+    lines.append(f'| {_condition(name)} | {trial_flags["seed"]} | {r["steps"]:,} | '
+                 f'{r["wall_s"] / 60:.0f} min | {"pass" if r["gate"] else "–"} | {to_gate} | '
+                 f'{final} | {distances} | {state} |')
+  return lines
+
+
+def progress_lines(out, table):
+  """One line per trial: its condition, seed, steps so far and state."""
+  return '\n'.join(f'[sweep] {name}: {trial_result(os.path.join(out, name))["steps"]:,} / '
+                   f'{trial_flags.get("total_steps", "default")} steps'
+                   for name, trial_flags in table.items())
+
+
+def plot(out, table, path):
+  """Fig. 13's panel: per condition the binned episode return, mean over seeds and spread."""
+  import matplotlib  # pylint: disable=import-outside-toplevel
+  matplotlib.use('Agg')
+  import matplotlib.pyplot as plt  # pylint: disable=import-outside-toplevel
+  fig, ax = plt.subplots(figsize=(8, 4.5))
+  by_condition = {}
+  for name in table:
+    by_condition.setdefault(_condition(name), []).append(_rows(os.path.join(out, name),
+                                                               'log.csv'))
+  for condition, runs in by_condition.items():
+    runs = [r for r in runs if r]
+    if not runs:
+      continue
+    top = max(int(r[-1]['step']) for r in runs)
+    edges = np.linspace(0, top, CURVE_BINS + 1)
+    curves = []
+    for run in runs:
+      step = np.array([int(r['step']) for r in run])
+      ret = np.array([float(r['episode_return']) for r in run])
+      index = np.clip(np.digitize(step, edges) - 1, 0, CURVE_BINS - 1)
+      curve = np.full(CURVE_BINS, np.nan)
+      for i in np.unique(index):
+        curve[i] = ret[index == i].mean()
+      curves.append(curve)
+    curves = np.array(curves)
+    filled = ~np.all(np.isnan(curves), axis=0)  # bins where some seed ended an episode
+    curves, centres = curves[:, filled], ((edges[1:] + edges[:-1]) / 2)[filled]
+    line, = ax.plot(centres, np.nanmean(curves, axis=0), label=f'{condition} ({len(runs)} seeds)')
+    ax.fill_between(centres, np.nanmin(curves, axis=0), np.nanmax(curves, axis=0),
+                    color=line.get_color(), alpha=0.2, lw=0)
+  ax.set_xlabel('environment steps')
+  ax.set_ylabel('episode return')
+  ax.set_title('Fig. 13: learning curves per condition (mean; band: range over seeds)')
+  ax.legend(fontsize=7)
+  fig.tight_layout()
+  fig.savefig(path, dpi=120, format='png')
+  plt.close(fig)
+
+
+def write_summary(out, table):
+  """Writes `summary.md` and `fig13.png` into `out`; returns the summary's text."""
+  text = '\n'.join([f'# Sweep in `{os.path.basename(out)}`', ''] + summary_lines(out, table)
+                   + ['', f'Learning curves: {FIGURE}.', ''])
+  def write(tmp):
+    with open(tmp, 'w') as f:
+      f.write(text)
+  write_atomically(os.path.join(out, SUMMARY), write)
+  write_atomically(os.path.join(out, FIGURE), lambda tmp: plot(out, table, tmp))
+  return text

@@ -1,0 +1,133 @@
+"""The Ray sweep runner: tables to training flags, a tiny sweep end to end, a killed trial
+retried by Ray and resumed bit for bit, and a killed driver whose sweep continues."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+import torch
+from absl import flags
+
+from agents import checkpoint, sweep, sweep_results, train
+
+pytest.importorskip('ray')
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FAST = {'learning_starts': 100, 'checkpoint_every': 100, 'eval_every': 300,
+        'replay_size': 5000, 'gate': False}
+
+
+def test_the_shipped_tables_give_valid_training_flags():
+  ablations = sweep.trials('ablations', [0, 1], steps=1000)
+  assert list(ablations)[:2] == ['A-seed0', 'A-seed1'] and len(ablations) == 12
+  assert ablations['B-seed1'] == {'curriculum': 'scaled', 'normalise': False, 'seed': 1,
+                                  'total_steps': 1000}
+  assert ablations['D-seed0']['fixed_omega_v_range'] == '1.5,2.5'
+  assert '--nonormalise' in sweep.command('/w', ablations['B-seed0'])
+  assert '--fixed_omega_v_range=0,2.5' in sweep.command('/w', ablations['C-seed0'])
+  for name in sweep.SWEEPS:
+    for trial_flags in sweep.trials(name, [0]).values():
+      for flag in trial_flags:
+        assert flag in flags.FLAGS, f'{name}: agents.train has no --{flag}'
+  with pytest.raises(ValueError, match='unknown sweep'):
+    sweep.trials('nope', [0])
+  with pytest.raises(ValueError, match='no seeds'):
+    sweep.trials('seeds', [])
+
+
+def tiny_sweep(monkeypatch, conditions):
+  monkeypatch.setitem(sweep.SWEEPS, 'tiny', {'base': dict(FAST), 'conditions': conditions})
+
+
+def training_processes(workdir):
+  found = []
+  for pid in filter(str.isdigit, os.listdir('/proc')):
+    try:
+      with open(f'/proc/{pid}/cmdline', 'rb') as f:
+        args = f.read().split(b'\0')
+    except OSError:
+      continue
+    if b'agents.train' in args and f'--workdir={workdir}'.encode() in args:
+      found.append(int(pid))
+  return found
+
+
+def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypatch):
+  tiny_sweep(monkeypatch, {'plain': {}, 'B': {'normalise': False}})
+  results = sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0)
+  assert sorted(results) == ['B-seed0', 'plain-seed0']
+  assert all(r['steps'] == 400 and len(r['distances']) == 3 for r in results.values())
+  summary = (tmp_path / 'summary.md').read_text()
+  assert summary.count('| done |') == 2 and '| B | 0 | 400 |' in summary
+  assert (tmp_path / 'fig13.png').read_bytes()[:4] == b'\x89PNG'
+  config = json.loads((tmp_path / 'B-seed0' / 'config.json').read_text())
+  assert config['normalise'] is False and config['total_steps'] == 400
+  stamp = os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt')
+  assert sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0) == results
+  assert os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt') == stamp
+  with pytest.raises(ValueError, match='other settings'):
+    sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=500)
+
+
+def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
+  tiny_sweep(monkeypatch, {'killed': {}, 'reference': {}})  # the same flags, the same seed
+  victim = str(tmp_path / 'killed-seed0')
+  killed = []
+
+  def kill_midway():
+    deadline = time.time() + 300
+    while time.time() < deadline and not killed:
+      path = os.path.join(victim, 'checkpoint.pt')
+      if os.path.exists(path) and checkpoint.load(path)['step'] >= 500:
+        for pid in training_processes(victim):
+          os.kill(pid, signal.SIGKILL)
+          killed.append(pid)
+      time.sleep(0.05)
+  watcher = threading.Thread(target=kill_midway)
+  watcher.start()
+  try:
+    results = sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1500, poll=1.0)
+  finally:
+    watcher.join()
+  assert killed, 'the trial was never killed'
+  assert results['killed-seed0']['steps'] == results['reference-seed0']['steps'] == 1500
+  assert 'resumed at step' in (tmp_path / 'killed-seed0' / 'train.log').read_text()
+  a = checkpoint.load(str(tmp_path / 'killed-seed0' / 'checkpoint.pt'))['agent']
+  b = checkpoint.load(str(tmp_path / 'reference-seed0' / 'checkpoint.pt'))['agent']
+  assert set(a) == set(b)
+  for key in a:
+    if isinstance(a[key], torch.Tensor):
+      assert torch.equal(a[key], b[key]), key
+
+
+def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
+  out = tmp_path / 'sweep'
+  args = [sys.executable, '-m', 'agents.sweep', '--sweep=seeds', f'--out={out}',
+          '--steps=1200', '--seeds=0,1',
+          '--train_flags=' + ','.join(f'{k}={v}' for k, v in FAST.items())]
+  driver = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+  first, second = out / 'recipe-seed0', out / 'recipe-seed1'
+  try:
+    deadline = time.time() + 300
+    while not ((first / sweep.RESULT).exists() and (second / 'checkpoint.pt').exists()):
+      assert time.time() < deadline and driver.poll() is None, 'the sweep did not get going'
+      time.sleep(0.1)
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait()
+  finally:
+    if driver.poll() is None:
+      os.killpg(driver.pid, signal.SIGKILL)
+  finished = (first / sweep.RESULT).read_text()
+  time.sleep(3)  # whatever the dead driver left running has stopped
+  assert not training_processes(str(second))
+  subprocess.run(args, cwd=ROOT, check=True, capture_output=True, timeout=600)
+  assert (first / sweep.RESULT).read_text() == finished          # kept, not rerun
+  assert json.loads((second / sweep.RESULT).read_text())['steps'] == 1200
+  assert 'resumed at step' in (second / 'train.log').read_text()
+  assert sweep_results.SUMMARY in os.listdir(out)
