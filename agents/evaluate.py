@@ -12,23 +12,27 @@ from absl import app, flags
 
 from agents.experiments import gate
 
-_POLICY = flags.DEFINE_string('policy', None, 'A policy file (.safetensors with its sidecar).')
-_WORKERS = flags.DEFINE_integer('workers', 2, 'Processes that run the trials.')
-_STAGES = flags.DEFINE_list('stages', list(gate.STAGES), f'Stages to run, of {gate.STAGES}.')
-_STOP_EARLY = flags.DEFINE_bool('stop_early', False, 'Stop at the first stage that fails.')
+def define_flags():
+  """The binary's flags; defined when it runs, not at import, beside agents.rollout's (which
+  has --policy and --workers too) in one process."""
+  flags.DEFINE_string('policy', None, 'A policy file (.safetensors with its sidecar).')
+  flags.DEFINE_integer('workers', 2, 'Processes that run the trials.')
+  flags.DEFINE_list('stages', list(gate.STAGES), f'Stages to run, of {gate.STAGES}.')
+  flags.DEFINE_bool('stop_early', False, 'Stop at the first stage that fails.')
 
 
 def main(argv):
   del argv
-  if not _POLICY.value:
+  values = flags.FLAGS
+  if not values.policy:
     raise app.UsageError('--policy is required')
-  if _WORKERS.value < 1:
-    raise app.UsageError(f'--workers must be >= 1, got {_WORKERS.value}')
-  unknown = sorted(set(_STAGES.value) - set(gate.STAGES))
-  if unknown or not _STAGES.value:
-    raise app.UsageError(f'--stages must name some of {gate.STAGES}, got {_STAGES.value}')
-  checks, passed = gate.evaluate(_POLICY.value, _WORKERS.value, _STAGES.value,
-                                 _STOP_EARLY.value)
+  if values.workers < 1:
+    raise app.UsageError(f'--workers must be >= 1, got {values.workers}')
+  unknown = sorted(set(values.stages) - set(gate.STAGES))
+  if unknown or not values.stages:
+    raise app.UsageError(f'--stages must name some of {gate.STAGES}, got {values.stages}')
+  checks, passed = gate.evaluate(values.policy, values.workers, values.stages,
+                                 values.stop_early)
   print(gate.table(checks))
   print(f'\n{"PASS" if passed else "FAIL"}: {sum(c.passed for c in checks)} of {len(checks)} '
         'checks passed')
@@ -36,4 +40,5 @@ def main(argv):
 
 
 if __name__ == '__main__':
+  define_flags()
   app.run(main)

@@ -52,20 +52,6 @@ SWEEPS = {
 RESULT = 'result.json'   # a finished trial's marker and summary
 SETTINGS = 'sweep.json'  # the command's settings, checked on a re-run
 
-_SWEEP = flags.DEFINE_enum('sweep', None, list(SWEEPS), 'Which sweep to run.')
-_OUT = flags.DEFINE_string('out', None, 'Storage folder of the sweep (shared on a cluster).')
-_STEPS = flags.DEFINE_integer('steps', None, "Environment steps per trial (default: train's).")
-_SEEDS = flags.DEFINE_list('seeds', ['0', '1', '2'], 'Seeds of every condition.')
-_ADDRESS = flags.DEFINE_string('address', None, "A Ray cluster ('auto' or HOST:PORT); "
-                               'without it, a local Ray instance on this machine.')
-_CPUS = flags.DEFINE_float('cpus_per_trial', 2, 'CPUs Ray reserves for one trial (a training '
-                           'uses two: the trainer and its actor worker).')
-_RETRIES = flags.DEFINE_integer('retries', 3, 'Times Ray restarts a trial whose process dies.')
-_TRAIN_FLAGS = flags.DEFINE_list('train_flags', [], 'Extra agents.train flags for every trial, '
-                                 'e.g. eval_every=100000.')
-_SUMMARISE = flags.DEFINE_bool('summarise', False, 'Only rewrite summary.md and fig13.png.')
-
-
 def trials(sweep, seeds, steps=None, extra=None):
   """{trial name: agents.train flags (name: value)} of `sweep` at `seeds`."""
   if sweep not in SWEEPS:
@@ -163,6 +149,23 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
   return results
 
 
+def define_flags():
+  """The binary's flags; defined when it runs, not at import, beside agents.train's and
+  agents.rollout's in one process."""
+  flags.DEFINE_enum('sweep', None, list(SWEEPS), 'Which sweep to run.')
+  flags.DEFINE_string('out', None, 'Storage folder of the sweep (shared on a cluster).')
+  flags.DEFINE_integer('steps', None, "Environment steps per trial (default: train's).")
+  flags.DEFINE_list('seeds', ['0', '1', '2'], 'Seeds of every condition.')
+  flags.DEFINE_string('address', None, "A Ray cluster ('auto' or HOST:PORT); without it, a "
+                      'local Ray instance on this machine.')
+  flags.DEFINE_float('cpus_per_trial', 2, 'CPUs Ray reserves for one trial (a training uses '
+                     'two: the trainer and its actor worker).')
+  flags.DEFINE_integer('retries', 3, 'Times Ray restarts a trial whose process dies.')
+  flags.DEFINE_list('train_flags', [], 'Extra agents.train flags for every trial, e.g. '
+                    'eval_every=100000.')
+  flags.DEFINE_bool('summarise', False, 'Only rewrite summary.md and fig13.png.')
+
+
 def _parse_train_flags(items):
   """{name: value} from 'name=value' items."""
   parsed = {}
@@ -176,23 +179,25 @@ def _parse_train_flags(items):
 
 def main(argv):
   del argv
-  if not _SWEEP.value or not _OUT.value:
+  values = flags.FLAGS
+  if not values.sweep or not values.out:
     raise app.UsageError('--sweep and --out are required')
   try:
-    seeds = [int(s) for s in _SEEDS.value]
+    seeds = [int(s) for s in values.seeds]
   except ValueError as e:
-    raise app.UsageError(f'--seeds takes integers, got {_SEEDS.value}') from e
-  table = trials(_SWEEP.value, seeds, _STEPS.value, _parse_train_flags(_TRAIN_FLAGS.value))
-  if _SUMMARISE.value:
-    print(sweep_results.write_summary(os.path.abspath(_OUT.value), table))
+    raise app.UsageError(f'--seeds takes integers, got {values.seeds}') from e
+  extra = _parse_train_flags(values.train_flags)
+  table = trials(values.sweep, seeds, values.steps, extra)
+  if values.summarise:
+    print(sweep_results.write_summary(os.path.abspath(values.out), table))
     return
   start = time.time()
-  run_sweep(_SWEEP.value, _OUT.value, seeds, _STEPS.value,
-            _parse_train_flags(_TRAIN_FLAGS.value), _ADDRESS.value, _CPUS.value,
-            _RETRIES.value)
+  run_sweep(values.sweep, values.out, seeds, values.steps, extra, values.address,
+            values.cpus_per_trial, values.retries)
   print(f'{len(table)} trials done in {time.time() - start:.0f} s; '
-        f'{os.path.join(_OUT.value, sweep_results.SUMMARY)}')
+        f'{os.path.join(values.out, sweep_results.SUMMARY)}')
 
 
 if __name__ == '__main__':
+  define_flags()
   app.run(main)

@@ -335,21 +335,9 @@ def train(flag_values):
         window_start, window_updates = now, 0
         ep_return, ep_length, ep_speed = 0.0, 0, 0.0
         if step - last_eval >= flag_values.eval_every or step >= total:
-          verdict = ''
-          if flag_values.gate and time_to_gate is None:
-            passed, checks = gate_actor(agent.actor, workdir, run_config)
-            verdict = 'pass' if passed else 'fail: ' + ', '.join(
-                f'{c.name} ({c.start})' for c in checks if not c.passed)
-            if passed:
-              time_to_gate = {'steps': step, 'wall_s': round(wall_before + time.time() - start)}
-              policy.save(os.path.join(workdir, BEST), agent.actor, run_config,
-                          {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
-              logging.info('step %d: the gate passes; %s written', step, BEST)
-          for command, result in evaluate(agent, flag_values, flag_values.seed):
-            eval_log.write(dict(step=step, phase=phase.name, omega_v=command,
-                                distance=result.distance, mean_speed=result.mean_speed,
-                                fell=int(result.fell), episode_return=result.episode_return,
-                                gate=verdict, **_gate_columns(time_to_gate)))
+          time_to_gate = evaluate_and_gate(agent, flag_values, run_config, eval_log, step,
+                                           phase.name, time_to_gate,
+                                           wall_before + time.time() - start)
           last_eval = step
         if step - last_checkpoint >= flag_values.checkpoint_every or step >= total:
           save_checkpoint()
@@ -366,6 +354,11 @@ def train(flag_values):
           collector.request(step < uniform_until, agent.actor_parameters)
 
       progress.show(progress_text, force=step >= total)
+    if last_eval < step:  # the run ended mid-episode: its final actor is evaluated too
+      time_to_gate = evaluate_and_gate(agent, flag_values, run_config, eval_log, step,
+                                       phase.name, time_to_gate,
+                                       wall_before + time.time() - start)
+      last_eval = step
     if step - last_checkpoint > 0:
       save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
   finally:
@@ -379,6 +372,29 @@ def train(flag_values):
     if writer is not None:
       writer.close()
   return agent
+
+
+def evaluate_and_gate(agent, flag_values, run_config, eval_log, step, phase_name, time_to_gate,
+                      wall_s):
+  """One evaluation at `step`: the gate on the actor until one has passed (then its
+  `best.safetensors`), and one 10 s episode per EVAL_COMMANDS, into eval.csv. Returns the
+  run's time_to_gate, None until the gate has passed."""
+  verdict = ''
+  if flag_values.gate and time_to_gate is None:
+    passed, checks = gate_actor(agent.actor, flag_values.workdir, run_config)
+    verdict = 'pass' if passed else 'fail: ' + ', '.join(
+        f'{c.name} ({c.start})' for c in checks if not c.passed)
+    if passed:
+      time_to_gate = {'steps': step, 'wall_s': round(wall_s)}
+      policy.save(os.path.join(flag_values.workdir, BEST), agent.actor, run_config,
+                  {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
+      logging.info('step %d: the gate passes; %s written', step, BEST)
+  for command, result in evaluate(agent, flag_values, flag_values.seed):
+    eval_log.write(dict(step=step, phase=phase_name, omega_v=command, distance=result.distance,
+                        mean_speed=result.mean_speed, fell=int(result.fell),
+                        episode_return=result.episode_return, gate=verdict,
+                        **_gate_columns(time_to_gate)))
+  return time_to_gate
 
 
 def _gate_columns(time_to_gate):

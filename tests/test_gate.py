@@ -1,11 +1,17 @@
 """The gate's judgement on synthetic trial rows: each criterion fails when, and only when, its
 own rows break it; and the trials it asks for."""
 
+import os
+import subprocess
+import sys
+
 import pytest
 
 from agents import policy
 from agents.experiments import gate, trials
 from agents.sac import Actor
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def passing_rows(start='default'):
@@ -117,3 +123,19 @@ def test_the_zero_policy_fails_every_stage_run_end_to_end(stage):
   """Through the real trials, rows and judges: a policy that falls at once passes nothing."""
   checks, passed = gate.evaluate('zero', workers=2, stages=(stage,))
   assert not passed and checks and not any(c.passed for c in checks), gate.table(checks)
+
+
+def evaluate_binary(*args):
+  return subprocess.run([sys.executable, '-m', 'agents.evaluate', *args], cwd=ROOT,
+                        capture_output=True, text=True, timeout=300)
+
+
+def test_the_binary_exits_1_on_a_failing_policy_and_on_bad_input():
+  failing = evaluate_binary('--policy=zero', '--stages=steady')
+  assert failing.returncode == 1
+  assert '| walk | default | FAIL | fell' in failing.stdout and 'FAIL: 0 of 2' in failing.stdout
+  for args, message in ((['--stages=steady'], '--policy is required'),
+                        (['--policy=zero', '--stages=dance'], '--stages must name'),
+                        (['--policy=missing.safetensors'], 'no policy file')):
+    bad = evaluate_binary(*args)
+    assert bad.returncode != 0 and message in bad.stderr, bad.stderr[-500:]

@@ -131,3 +131,15 @@ def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
   assert json.loads((second / sweep.RESULT).read_text())['steps'] == 1200
   assert 'resumed at step' in (second / 'train.log').read_text()
   assert sweep_results.SUMMARY in os.listdir(out)
+
+
+def test_summarise_lists_every_trial_before_any_runs_and_bad_flags_fail(tmp_path):
+  def binary(*args):
+    return subprocess.run([sys.executable, '-m', 'agents.sweep', *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+  done = binary('--sweep=ablations', f'--out={tmp_path}', '--seeds=0,1', '--summarise')
+  assert done.returncode == 0, done.stderr[-500:]
+  assert (tmp_path / 'summary.md').read_text().count('| pending |') == 12
+  assert binary('--sweep=ablations', f'--out={tmp_path}', '--seeds=a').returncode != 0
+  bad = binary('--sweep=ablations', f'--out={tmp_path}', '--train_flags=nonsense')
+  assert bad.returncode != 0 and 'name=value' in bad.stderr
