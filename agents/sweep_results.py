@@ -117,7 +117,8 @@ def plot(out, table, path):
   ax.set_xlabel('environment steps')
   ax.set_ylabel('episode return')
   ax.set_title('Fig. 13: learning curves per condition (mean; band: range over seeds)')
-  ax.legend(fontsize=7)
+  if ax.lines:
+    ax.legend(fontsize=7)
   fig.tight_layout()
   fig.savefig(path, dpi=120, format='png')
   plt.close(fig)
