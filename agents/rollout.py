@@ -314,8 +314,8 @@ def video(policy_path, out, scenario, duration, fps=25, size=(240, 320)):
       image.set_data(frame)
       writer.grab_frame()
   plt.close('all')
-  print(f'{len(frames)} frames of {scenario} -> {path}')
-  return path
+  print(f'{len(frames)} frames of {scenario}: {os.path.basename(path)}')
+  return os.path.basename(path)
 
 
 def report(policy_path, out, config):
@@ -431,7 +431,9 @@ def run(config):
   if config['workers'] < 1:
     raise RolloutError(f'--workers must be >= 1, got {config["workers"]}')
   with staged(out) as stage:
-    return run_experiment(name, policy_path, stage, config)
+    result = run_experiment(name, policy_path, stage, config)
+  print(f'{name}: written to {os.path.abspath(out)}')
+  return result
 
 
 def main(argv):
