@@ -37,7 +37,9 @@ def trial_result(workdir):
   evals = _rows(workdir, 'eval.csv')
   saved = os.path.join(workdir, checkpoint.CHECKPOINT)
   state = checkpoint.load(saved) if os.path.exists(saved) else {}
-  result = {'steps': int(state.get('step', 0)), 'wall_s': float(state.get('wall_s', 0.0)),
+  logged = int(episodes[-1]['step']) if episodes else 0  # ahead of the last checkpoint
+  result = {'steps': max(int(state.get('step', 0)), logged),
+            'wall_s': float(state.get('wall_s', 0.0)),
             'final_return': (float(np.mean([float(r['episode_return'])
                                             for r in episodes[-FINAL_EPISODES:]]))
                              if episodes else None),
