@@ -3,12 +3,7 @@
 import dataclasses
 
 import biped_suite
-from biped_suite import signals, tasks
-
-
-def constant_command(omega_v, **kwargs):
-  """(task name, task kwargs) of a constant ω_v on flat ground, rewarded with LP3's weights."""
-  return 'train', dict(omega_v_range=(omega_v, omega_v), weights=tasks.FINAL_WEIGHTS, **kwargs)
+from biped_suite import signals
 
 
 @dataclasses.dataclass

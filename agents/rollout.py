@@ -17,7 +17,7 @@ import os
 import numpy as np
 from absl import app, flags
 
-from agents import csvfile, evaluation, policy as policy_lib
+from agents import csvfile, policy as policy_lib
 from agents.experiments.trials import (TRANSITIONS, Trial, environment_options, final_gait,
                                        last_ramp_start, measure, run_trials, staged,
                                        transition_trial)
@@ -105,7 +105,7 @@ def plot_energies(ax, trace, title):
 
 
 def sweep(policy_path, out, omegas, distance, time_limit, workers, skip):
-  trials = [Trial(*evaluation.constant_command(round(float(w), 6)), distance=distance,
+  trials = [Trial('command', {'omega_v': round(float(w), 6)}, distance=distance,
                   time_limit=time_limit, label={'omega_v': round(float(w), 6)})
             for w in omegas]
   rows = [measure(row, trace, skip)
@@ -142,7 +142,7 @@ def sweep(policy_path, out, omegas, distance, time_limit, workers, skip):
 
 
 def energy(policy_path, out, duration, workers, skip):
-  trials = [Trial(*evaluation.constant_command(w), time_limit=duration,
+  trials = [Trial('command', {'omega_v': w}, time_limit=duration,
                   label={'command': g, 'omega_v': w}) for g, w in (('walk', WALK), ('run', RUN))]
   results = run_trials(trials, policy_path, workers, 'energy')
   plt = _pyplot()
@@ -293,7 +293,7 @@ def video(policy_path, out, scenario, duration, fps=25, size=(240, 320)):
   if scenario in TRANSITIONS:
     task, kwargs = 'transition', {'profile': scenario}
   else:
-    task, kwargs = evaluation.constant_command(WALK if scenario == 'walk' else RUN)
+    task, kwargs = 'command', {'omega_v': WALK if scenario == 'walk' else RUN}
   act = policy_lib.load(policy_path)
   env = suite.load('passive_biped', task, task_kwargs={**environment_options(act), **kwargs},
                    environment_kwargs={'time_limit': duration})

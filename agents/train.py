@@ -143,11 +143,17 @@ class CsvLog:
       csv.DictWriter(f, self.fields).writerow(csvfile.format_row(row))
 
 
-def task_kwargs(flag_values):
+def environment_kwargs(flag_values):
+  """The task options of every environment of the run: the body, the start, the reward."""
   return dict(normalise=flag_values.normalise, forward_threshold=flag_values.forward_threshold,
               initial_speed=flag_values.initial_speed,
               initial_leg_split=flag_values.initial_leg_split, hip_spring=flag_values.hip_spring,
-              k_hip=flag_values.k_hip, c_hip=flag_values.c_hip,
+              k_hip=flag_values.k_hip, c_hip=flag_values.c_hip)
+
+
+def task_kwargs(flag_values):
+  """The `train` task's options."""
+  return dict(environment_kwargs(flag_values),
               low_command_probability=flag_values.low_command_probability)
 
 
@@ -156,8 +162,8 @@ def evaluate(agent, flag_values, seed):
   actor = policy.Policy(agent.actor, {})
   results = []
   for omega_v in EVAL_COMMANDS:
-    task, kwargs = evaluation.constant_command(omega_v, **task_kwargs(flag_values))
-    env = suite.load('passive_biped', task, task_kwargs=dict(random=seed, **kwargs))
+    env = suite.load('passive_biped', 'command', task_kwargs=dict(
+        random=seed, omega_v=omega_v, **environment_kwargs(flag_values)))
     results.append((omega_v, evaluation.run_episode(env, actor)))
     env.close()
   agent.actor.train()

@@ -18,14 +18,19 @@ TRANSITION_PROFILES = ('walk_to_run', 'run_to_walk', 'walk_run_walk')
 ENVIRONMENT_KWARGS = ('time_limit',)
 
 
+def command(omega_v=WALK_COMMAND, **kwargs):
+  """A constant command `omega_v` on flat ground."""
+  return tasks.Locomotion(commands.Constant(omega_v), **kwargs)
+
+
 def walk(**kwargs):
   """Steady walking command, ω_v = 0."""
-  return tasks.Locomotion(commands.Constant(WALK_COMMAND), **kwargs)
+  return command(WALK_COMMAND, **kwargs)
 
 
 def run(**kwargs):
   """Steady running command, ω_v = 2.5."""
-  return tasks.Locomotion(commands.Constant(RUN_COMMAND), **kwargs)
+  return command(RUN_COMMAND, **kwargs)
 
 
 def transition(profile='walk_to_run', knots=None, ramp_start=RAMP_START,
@@ -69,7 +74,7 @@ def train(**kwargs):
 
 
 TASKS_BY_DOMAIN = {DOMAIN: {
-    'walk': walk, 'run': run, 'transition': transition, 'stepped_terrain': stepped_terrain,
+    'walk': walk, 'run': run, 'command': command, 'transition': transition, 'stepped_terrain': stepped_terrain,
     'noise_injection': noise_injection, 'train': train,
 }}
 ALL_TASKS = tuple((DOMAIN, name) for name in TASKS_BY_DOMAIN[DOMAIN])

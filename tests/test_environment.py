@@ -159,8 +159,8 @@ def test_control_step_is_ten_physics_steps_of_1_ms(env):
   assert env.physics.time() - start == pytest.approx(0.01)  # ten 1 ms physics steps
 
 
-def rollout(seed, task='train', steps=60):
-  env = suite.load('passive_biped', task, task_kwargs={'random': seed})
+def rollout(seed, task='train', steps=60, **task_kwargs):
+  env = suite.load('passive_biped', task, task_kwargs={'random': seed, **task_kwargs})
   states = [biped_suite.flatten(env.reset().observation)]
   rng = np.random.RandomState(7)
   for _ in range(steps):
@@ -187,12 +187,15 @@ def test_every_task_loads_and_steps(task):
 
 def test_all_tasks_and_domains_are_listed():
   assert set(suite.ALL_TASKS) == {('passive_biped', name) for name in (
-      'walk', 'run', 'transition', 'stepped_terrain', 'noise_injection', 'train')}
+      'walk', 'run', 'command', 'transition', 'stepped_terrain', 'noise_injection', 'train')}
 
 
 def test_commands_of_walk_run_and_transition():
   assert rollout(0, 'walk', 1)[:, 13].tolist() == [0.0, 0.0]
   assert rollout(0, 'run', 1)[:, 13].tolist() == [2.5, 2.5]
+  assert rollout(0, 'command', 1, omega_v=1.3)[:, 13].tolist() == [1.3, 1.3]
+  with pytest.raises(ValueError, match='omega_v must be a finite number'):
+    suite.load('passive_biped', 'command', task_kwargs={'omega_v': -1.0})
   env = suite.load('passive_biped', 'transition', task_kwargs={'ramp_start': 0.1},
                    environment_kwargs={'time_limit': 1.0})
   env.reset()

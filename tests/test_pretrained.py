@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from agents import evaluation, policy
+from agents import policy
 from agents.experiments import trials
 
 POLICY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
@@ -17,7 +17,7 @@ def shipped():
 
 
 def thirty_metres(shipped, omega_v):
-  trial = trials.Trial(*evaluation.constant_command(omega_v), distance=30.0, time_limit=60.0)
+  trial = trials.Trial('command', {'omega_v': omega_v}, distance=30.0, time_limit=60.0)
   row, trace = trials.run_trial(trial, shipped)
   return trials.measure(row, trace, skip=2.0)
 

@@ -4,8 +4,6 @@ versions are those its summary names, and sweep trials rerun give its `sweep.csv
 import csv
 import os
 
-import pytest
-
 from agents import rollout
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

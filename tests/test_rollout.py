@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from agents import csvfile, evaluation, policy, rollout
+from agents import csvfile, policy, rollout
 from agents.experiments import trials
 from agents.sac import Actor
 
@@ -128,6 +128,6 @@ def test_trials_start_from_the_initial_state_the_policy_was_trained_with(tmp_pat
   loaded = policy.load(path)
   assert trials.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
   assert trials.environment_options(policy.load('zero')) == {}
-  trial = trials.Trial(*evaluation.constant_command(0.0), time_limit=0.02)
+  trial = trials.Trial('command', {'omega_v': 0.0}, time_limit=0.02)
   _, trace = trials.run_trial(trial, loaded)
   assert trace.x_dot[0] == pytest.approx(0.5)   # recorded at reset, before the first step

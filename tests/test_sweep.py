@@ -11,8 +11,6 @@ import time
 
 import pytest
 import torch
-from absl import flags
-
 from agents import checkpoint, sweep, sweep_results, train
 
 pytest.importorskip('ray')
@@ -33,7 +31,7 @@ def test_the_shipped_tables_give_valid_training_flags():
   for name in sweep.SWEEPS:
     for trial_flags in sweep.trials(name, [0]).values():
       for flag in trial_flags:
-        assert flag in flags.FLAGS, f'{name}: agents.train has no --{flag}'
+        assert flag in train.FLAGS, f'{name}: agents.train has no --{flag}'
   with pytest.raises(ValueError, match='unknown sweep'):
     sweep.trials('nope', [0])
   with pytest.raises(ValueError, match='no seeds'):

@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from agents import evaluation, policy as policy_lib
+from agents import policy as policy_lib
 from agents.experiments import trials as trials_lib
 from biped_suite import suite, tasks
 
@@ -65,8 +65,8 @@ def trials(start_kwargs, stages=STAGES):
   for stage in stages:
     for start, kwargs in start_kwargs.items():
       def constant(check, omega_v):
-        task, task_kwargs = evaluation.constant_command(omega_v, **kwargs)
-        return trials_lib.Trial(task, task_kwargs, distance=DISTANCE, time_limit=TIME_LIMIT,
+        return trials_lib.Trial('command', dict(omega_v=omega_v, **kwargs), distance=DISTANCE,
+                                time_limit=TIME_LIMIT,
                                 label=dict(check=check, start=start, omega_v=omega_v))
       if stage == 'steady':
         result += [constant(name, COMMANDS[name]) for name in ('walk', 'run')]
