@@ -22,7 +22,7 @@ class Flat(composer.Arena):
     material = self._mjcf_root.asset.add(
         'material', name='grid', texture=texture, texrepeat=[1, 1], texuniform=True,
         reflectance=0.1)
-    self.floor = self._mjcf_root.worldbody.add(
+    self._mjcf_root.worldbody.add(
         'geom', name='floor', type='plane', size=[0, 0, 0.05], material=material,
         contype=1, conaffinity=1, friction=[1.0, 0.005, 0.0001])
     self._mjcf_root.worldbody.add('light', name='sun', pos=[0, 0, 5], dir=[0, 0, -1],

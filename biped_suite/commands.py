@@ -35,7 +35,6 @@ class Schedule:
     times = [t for t, _ in knots]
     if any(b < a for a, b in zip(times, times[1:])):
       raise ValueError(f'knot times must not decrease, got {times}')
-    self.knots = tuple(knots)
     self._times = np.array(times)
     self._values = np.array([v for _, v in knots])
 

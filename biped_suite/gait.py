@@ -53,12 +53,6 @@ def touchdowns(contact):
   return np.flatnonzero(~contact[:-1] & contact[1:]) + 1
 
 
-def lift_offs(contact):
-  """Indices where a (N,) bool contact signal, debounced, goes from True to False."""
-  contact = debounce(contact)
-  return np.flatnonzero(contact[:-1] & ~contact[1:]) + 1
-
-
 def steps(contacts):
   """Sorted touchdown indices of either foot: the start of every step."""
   contacts = np.asarray(contacts, bool)

@@ -26,7 +26,6 @@ def test_phases_events_and_steps():
   assert list(labels[:11]) == ['DS'] * 10 + ['R']
   # The left foot touches down at the start of each second DS; the right at each first DS.
   np.testing.assert_array_equal(gait.touchdowns(contacts[:, 1]), [40, 120, 200])
-  np.testing.assert_array_equal(gait.lift_offs(contacts[:, 1]), [10, 90, 170])
   np.testing.assert_array_equal(gait.steps(contacts), [40, 80, 120, 160, 200])
 
 
