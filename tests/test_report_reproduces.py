@@ -5,6 +5,7 @@ import csv
 import os
 
 from agents import rollout
+from agents.experiments import report
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REPORT = os.path.join(ROOT, 'agents', 'pretrained', 'report')
@@ -20,7 +21,7 @@ def read_rows(path):
 def test_the_installed_versions_are_those_of_the_shipped_report():
   with open(os.path.join(REPORT, 'summary.md')) as f:
     summary = f.read()
-  line = rollout.software_line(rollout.software_versions())
+  line = report.software_line(report.software_versions())
   assert line in summary, (
       f'installed: "{line}", not the shipped report\'s; install with -c constraints.txt, or '
       'regenerate the report (README, Moving to newer versions)')

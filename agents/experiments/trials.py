@@ -18,6 +18,10 @@ from agents.progress import ProgressLine
 from biped_suite import gait, suite
 from biped_suite.trace import Recorder
 
+class ExperimentError(ValueError):
+  """Bad input to an experiment: nothing is written."""
+
+
 POLICY_TASK_OPTIONS = ('hip_spring', 'k_hip', 'c_hip', 'initial_speed', 'initial_leg_split',
                        'forward_threshold', 'normalise')
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
