@@ -74,6 +74,9 @@ flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is belo
 flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
 flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
 flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
+flags.DEFINE_list('step_height_range', [],
+                  'low,high [m]: train every episode on the stepped terrain of §3.4 with a step '
+                  'height drawn from [low, high] (default: flat ground, as the paper).')
 flags.DEFINE_float('k_hip', None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).')
 flags.DEFINE_float('c_hip', None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).')
 flags.DEFINE_bool('gate', True,
@@ -117,10 +120,10 @@ def build_curriculum(flag_values):
   return schedule
 
 
-def _range(values):
+def _range(values, what='ω_v'):
   """(low, high) from a two-item flag list."""
   if len(values) != 2:
-    raise ValueError(f'an ω_v range is two numbers low,high; got {values}')
+    raise ValueError(f'a {what} range is two numbers low,high; got {values}')
   return tuple(float(v) for v in values)
 
 
@@ -153,8 +156,10 @@ def environment_kwargs(flag_values):
 
 def task_kwargs(flag_values):
   """The `train` task's options."""
+  steps = flag_values.step_height_range
   return dict(environment_kwargs(flag_values),
-              low_command_probability=flag_values.low_command_probability)
+              low_command_probability=flag_values.low_command_probability,
+              step_height_range=_range(steps, 'step height') if steps else None)
 
 
 def evaluate(agent, flag_values, seed):
@@ -209,7 +214,7 @@ def train(flag_values):
       'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
       'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
       'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from',
-      'low_command_probability', 'actor_gradients', 'k_hip', 'c_hip')}
+      'low_command_probability', 'actor_gradients', 'k_hip', 'c_hip', 'step_height_range')}
   run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
   run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
 

@@ -188,11 +188,26 @@ class Train(Locomotion):
 
   def __init__(self, omega_v_range=curriculum.PAPER.phases[0].omega_v_range,
                weights=curriculum.PAPER.phases[0].weights, low_command_probability=0.0,
-               **kwargs):
+               step_height_range=None, **kwargs):
     """`low_command_probability`: share of episodes at the range's lowest ω_v instead of a
-    uniform draw (0, the paper's, by default)."""
+    uniform draw (0, the paper's, by default). `step_height_range`: None (flat ground, the
+    paper's), or (low, high) [m]: every episode on the stepped terrain of §3.4 with a step
+    height drawn uniformly from it."""
+    arena = None
+    if step_height_range is not None:
+      low, high = (float(h) for h in step_height_range)
+      if not 0 <= low <= high:
+        raise ValueError(f'step_height_range must be 0 <= low <= high [m], got '
+                         f'{step_height_range!r}')
+      self._step_heights = (low, high)
+      arena = arenas.SteppedTerrain(step_height=high, max_step_height=high)
     super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability),
-                     weights=weights, **kwargs)
+                     weights=weights, arena=arena, **kwargs)
+
+  def initialize_episode(self, physics, random_state):
+    if isinstance(self.arena, arenas.SteppedTerrain):
+      self.arena.set_step_height(physics, random_state.uniform(*self._step_heights))
+    super().initialize_episode(physics, random_state)
 
   def set_phase(self, phase):
     """Switches to a `curriculum.Phase`: its reward weights at once, its ω_v range from the next

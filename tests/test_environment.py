@@ -318,3 +318,25 @@ def test_train_task_switches_phase_between_episodes():
   with pytest.raises(ValueError, match='RewardWeights'):
     env.task.weights = {'omega_E': 0.2}
   assert isinstance(env.task, tasks.Train)
+
+
+def test_training_on_random_steps_draws_a_height_per_episode_from_the_seed():
+  def heights(seed, episodes=4):
+    env = suite.load('passive_biped', 'train',
+                     task_kwargs={'random': seed, 'step_height_range': (0.002, 0.01)})
+    found = []
+    for _ in range(episodes):
+      env.reset()
+      arena = env.task.arena
+      tops = env.physics.bind(arena.steps).pos[:, 2] + env.physics.bind(arena.steps).size[:, 2]
+      np.testing.assert_allclose(tops, arena.step_height * np.arange(1, len(tops) + 1))
+      found.append(arena.step_height)
+    return found
+  first = heights(1)
+  assert first == heights(1) and first != heights(2)
+  assert all(0.002 <= h <= 0.01 for h in first) and len(set(first)) == 4
+  with pytest.raises(ValueError, match='step_height_range'):
+    suite.load('passive_biped', 'train', task_kwargs={'step_height_range': (0.01, 0.0)})
+  env = suite.load('passive_biped', 'stepped_terrain', task_kwargs={'step_height': 0.004})
+  with pytest.raises(ValueError, match=r'step_height must be in \[0, 0.004\]'):
+    env.task.arena.set_step_height(env.physics, 0.005)

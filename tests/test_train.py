@@ -46,6 +46,7 @@ def run_in_process(workdir, **overrides):
     dict(normalise=False, fixed_omega_v_range=['1.5', '2.5']),
     dict(without_lp1=True, curriculum='scaled', hip_spring='leg_to_leg'),
     dict(without_lp2=True, curriculum='scaled', forward_threshold=0.2, initial_speed=0.5),
+    dict(step_height_range=['0', '0.01'], k_hip=12.5, c_hip=0.5),
 ], ids=lambda d: ','.join(f'{k}={v}' for k, v in d.items()))
 def test_the_binary_runs_with_each_flag_combination(tmp_path, overrides):
   run_in_process(tmp_path, total_steps=300, **overrides)
