@@ -50,7 +50,9 @@ SWEEPS = {
     }},
 }
 RESULT = 'result.json'   # a finished trial's marker and summary
+FAILED = 'failed.json'   # a trial whose retries are spent: its last error
 SETTINGS = 'sweep.json'  # the command's settings, checked on a re-run
+_PR_SET_PDEATHSIG = 1
 
 def trials(sweep, seeds, steps=None, extra=None):
   """{trial name: agents.train flags (name: value)} of `sweep` at `seeds`."""
@@ -61,6 +63,11 @@ def trials(sweep, seeds, steps=None, extra=None):
   table = SWEEPS[sweep]
   result = {}
   for condition, condition_flags in table['conditions'].items():
+    clash = sorted(set(extra or {}) & ({'seed', 'total_steps'} | set(table['base'])
+                                       | set(condition_flags)))
+    if clash:
+      raise ValueError(f'--train_flags may not set {clash}: the sweep {sweep!r} sets them '
+                       f'(condition {condition!r}, or --seeds / --steps)')
     for seed in seeds:
       trial_flags = {**table['base'], **condition_flags, **(extra or {}), 'seed': int(seed)}
       if steps is not None:
@@ -80,13 +87,24 @@ def command(workdir, trial_flags):
   return args
 
 
-def _die_with_parent():
-  """In the child, before exec: SIGKILL it when its parent (the Ray worker) dies."""
-  ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1 (Linux)
+def _die_with(parent):
+  """A `preexec_fn`: the child gets SIGKILL when `parent` (the Ray worker) dies, and exits at
+  once if it has already. `prctl` is looked up here, in the parent: no dlopen after a fork."""
+  prctl = ctypes.CDLL(None, use_errno=True).prctl
+
+  def set_up():
+    prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:
+      os._exit(1)  # pylint: disable=protected-access
+  return set_up
 
 
 class TrialFailed(RuntimeError):
   """A trial's training exited with an error; Ray retries it, and it resumes."""
+
+
+class SweepFailed(RuntimeError):
+  """Some trials failed after all their retries; the others ran to their end."""
 
 
 def run_trial(workdir, trial_flags):
@@ -96,9 +114,11 @@ def run_trial(workdir, trial_flags):
     with open(done) as f:
       return json.load(f)
   os.makedirs(workdir, exist_ok=True)
+  if os.path.exists(os.path.join(workdir, FAILED)):
+    os.remove(os.path.join(workdir, FAILED))  # a re-run tries it again
   with open(os.path.join(workdir, 'train.log'), 'a') as log:
     code = subprocess.run(command(workdir, trial_flags), stdout=log, stderr=subprocess.STDOUT,
-                          preexec_fn=_die_with_parent, check=False).returncode
+                          preexec_fn=_die_with(os.getpid()), check=False).returncode
   if code != 0:
     raise TrialFailed(f'{workdir}: agents.train exited with {code} (train.log)')
   result = sweep_results.trial_result(workdir)
@@ -120,7 +140,9 @@ def check_settings(out, settings):
 
 def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_trial=2,
               retries=3, poll=30.0):
-  """Runs every unfinished trial of `sweep` on Ray; returns {trial name: result}."""
+  """Runs every unfinished trial of `sweep` on Ray; returns {trial name: result}. A trial
+  that fails after its retries is marked `failed.json` and the others go on; then
+  `SweepFailed` names the failed ones."""
   import ray  # pylint: disable=import-outside-toplevel  (the optional extra)
   out = os.path.abspath(out)
   table = trials(sweep, seeds, steps, extra)
@@ -136,16 +158,23 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
                         retry_exceptions=[TrialFailed])(run_trial)
     pending = {remote.remote(os.path.join(out, name), trial_flags): name
                for name, trial_flags in table.items()}
-    results = {}
+    results, failed = {}, {}
     while pending:
       ready, _ = ray.wait(list(pending), timeout=poll)
       for ref in ready:
         name = pending.pop(ref)
-        results[name] = ray.get(ref)
+        try:
+          results[name] = ray.get(ref)
+        except ray.exceptions.RayError as e:  # its retries are spent, or Ray gave it up
+          failed[name] = str(e).strip().splitlines()[-1]
+          sweep_results.write_json(os.path.join(out, name, FAILED), {'error': failed[name]})
       sweep_results.write_summary(out, table)
       print(sweep_results.progress_lines(out, table), flush=True)
   finally:
     ray.shutdown()
+  if failed:
+    raise SweepFailed(f'{len(failed)} of {len(table)} trials failed: ' + '; '.join(
+        f'{name}: {error}' for name, error in failed.items()))
   return results
 
 
@@ -192,8 +221,11 @@ def main(argv):
     print(sweep_results.write_summary(os.path.abspath(values.out), table))
     return
   start = time.time()
-  run_sweep(values.sweep, values.out, seeds, values.steps, extra, values.address,
-            values.cpus_per_trial, values.retries)
+  try:
+    run_sweep(values.sweep, values.out, seeds, values.steps, extra, values.address,
+              values.cpus_per_trial, values.retries)
+  except SweepFailed as e:
+    sys.exit(f'{e} (each folder\'s train.log; the same command runs them again)')
   print(f'{len(table)} trials done in {time.time() - start:.0f} s; '
         f'{os.path.join(values.out, sweep_results.SUMMARY)}')
 

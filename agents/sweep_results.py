@@ -67,6 +67,7 @@ def summary_lines(out, table):
     workdir = os.path.join(out, name)
     r = trial_result(workdir)
     state = ('done' if os.path.exists(os.path.join(workdir, 'result.json'))
+             else 'failed' if os.path.exists(os.path.join(workdir, 'failed.json'))
              else 'running' if r['steps'] else 'pending')
     gate = r['time_to_gate']
     to_gate = f'{gate["steps"]:,} steps, {gate["wall_s"] / 60:.0f} min' if gate else '–'

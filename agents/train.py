@@ -177,12 +177,14 @@ def evaluate(agent, flag_values, seed):
 
 def gate_actor(actor, workdir, run_config):
   """(passed, checks) of the gate on `actor` with the run's sidecar config, run in this
-  process stage by stage until a stage fails."""
+  process stage by stage until a stage fails. torch's random state is kept apart (loading the
+  policy file builds networks, which draws from it), so gating changes no training number."""
   folder = tempfile.mkdtemp(dir=workdir, prefix='.gate-')
   try:
     path = os.path.join(folder, 'candidate.safetensors')
     policy.save(path, actor, run_config)
-    checks, passed = gate.evaluate(path, workers=1, stop_early=True)
+    with torch.random.fork_rng(devices=[]):
+      checks, passed = gate.evaluate(path, workers=1, stop_early=True)
   finally:
     shutil.rmtree(folder)
   return passed, checks

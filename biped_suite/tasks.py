@@ -26,6 +26,8 @@ FALL_ANGLE = 1.4           # |θ| beyond this [rad] ends the episode with discou
 INITIAL_LEG_SPLIT = 0.2    # φ_r = −φ_l at reset [rad].
 INITIAL_SPEED = 0.0        # ẋ at reset [m/s].
 FINAL_WEIGHTS = curriculum.PAPER.phases[-1].weights  # reward weights of evaluation tasks (LP3).
+# [m] of steps under a training episode: 10 s at 5 m/s, beyond the fastest run seen (4.7 m/s).
+TRAINING_TERRAIN_LENGTH = 60.0
 
 
 class Locomotion(composer.Task):
@@ -200,7 +202,8 @@ class Train(Locomotion):
         raise ValueError(f'step_height_range must be 0 <= low <= high [m], got '
                          f'{step_height_range!r}')
       self._step_heights = (low, high)
-      arena = arenas.SteppedTerrain(step_height=high, max_step_height=high)
+      arena = arenas.SteppedTerrain(step_height=high, max_step_height=high,
+                                    length=TRAINING_TERRAIN_LENGTH)
     super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability),
                      weights=weights, arena=arena, **kwargs)
 

@@ -335,6 +335,10 @@ def test_training_on_random_steps_draws_a_height_per_episode_from_the_seed():
   first = heights(1)
   assert first == heights(1) and first != heights(2)
   assert all(0.002 <= h <= 0.01 for h in first) and len(set(first)) == 4
+  env = suite.load('passive_biped', 'train', task_kwargs={'step_height_range': (0.0, 0.01)})
+  env.reset()
+  last = env.physics.bind(env.task.arena.steps[-1])
+  assert last.pos[0] + last.size[0] >= 10 * 5.0  # a 10 s episode at 5 m/s stays on steps
   with pytest.raises(ValueError, match='step_height_range'):
     suite.load('passive_biped', 'train', task_kwargs={'step_height_range': (0.01, 0.0)})
   env = suite.load('passive_biped', 'stepped_terrain', task_kwargs={'step_height': 0.004})

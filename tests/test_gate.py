@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from agents import policy
@@ -79,6 +80,34 @@ def test_each_criterion_fails_on_its_own_rows_only(failing, match, values):
   result = verdicts(change(passing_rows(), match, **values))
   assert result.pop((failing, 'default')) is False
   assert all(result.values()), result
+
+
+def sweep_check(speeds):
+  rows = passing_rows()
+  for r, speed in zip([r for r in rows if r['check'] == 'sweep'], speeds):
+    r['mean_speed'] = speed
+  (sweep,) = [c for c in gate.judge(rows) if c.name == 'sweep']
+  return sweep
+
+
+def test_a_plateau_or_many_small_drops_in_the_sweep_fail():
+  w = np.array(gate.SWEEP_COMMANDS)
+  plateau = np.where(w < 0.3, 0.5 + 5 * w, 2.0)            # no faster beyond ω_v = 0.3
+  assert not sweep_check(plateau).passed
+  assert 'thirds' in sweep_check(plateau).detail
+  sawtooth = 0.5 + 1.2 * w - 0.1 * np.arange(len(w))        # each step 0.1 m/s down at the end
+  sawtooth[20:] = sawtooth[19] - 0.1 * np.arange(1, 11)
+  failed = sweep_check(sawtooth)
+  assert not failed.passed and 'slower than at a lower command' in failed.detail
+
+
+def test_missing_rows_are_an_error_not_a_pass():
+  rows = [r for r in passing_rows() if not (r['check'] == 'steps' and r['step_height_mm'] == 3)]
+  with pytest.raises(ValueError, match='rows for the steps check'):
+    gate.judge(rows)
+  rows = [r for r in passing_rows() if r.get('profile') != 'run_to_walk']
+  with pytest.raises(ValueError, match='rows for the transition check'):
+    gate.judge(rows)
 
 
 def test_a_small_dip_in_the_sweep_passes_and_is_reported():

@@ -7,6 +7,7 @@ interpreter, the order of a training script that renders: the suite first, then 
 torch, then a frame.
 """
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -55,4 +56,7 @@ def test_render_train_and_import_torch_compiler_in_one_process(backend):
   if result.stdout.startswith('no-backend'):
     pytest.skip(f'MUJOCO_GL={backend} is not available here')
   assert result.stdout.startswith('ok'), result.stdout + result.stderr[-3000:]
-  print(result.stdout)
+  # Where triton is installed (the CUDA builds of torch), the child must have loaded it: the
+  # case that crashed. Without it (the CPU builds) the case is rendering beside torch only.
+  expected = 'triton' if importlib.util.find_spec('triton') else 'no-triton'
+  assert result.stdout.split()[1] == expected, result.stdout

@@ -34,6 +34,10 @@ def test_the_shipped_tables_give_valid_training_flags():
         assert flag in train.FLAGS, f'{name}: agents.train has no --{flag}'
   with pytest.raises(ValueError, match='unknown sweep'):
     sweep.trials('nope', [0])
+  with pytest.raises(ValueError, match=r"may not set \['normalise'\]"):
+    sweep.trials('ablations', [0], extra={'normalise': True})
+  with pytest.raises(ValueError, match=r"may not set \['seed'\]"):
+    sweep.trials('seeds', [0], extra={'seed': 3})
   with pytest.raises(ValueError, match='no seeds'):
     sweep.trials('seeds', [])
 
@@ -70,6 +74,17 @@ def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypa
   assert os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt') == stamp
   with pytest.raises(ValueError, match='other settings'):
     sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=500)
+
+
+def test_a_failing_trial_is_marked_and_the_others_run_to_their_end(tmp_path, monkeypatch):
+  tiny_sweep(monkeypatch, {'good': {}, 'bad': {'hip_spring': 'nonsense'}})
+  with pytest.raises(sweep.SweepFailed, match='1 of 2 trials failed: bad-seed0'):
+    sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=300, retries=1, poll=1.0)
+  assert json.loads((tmp_path / 'good-seed0' / sweep.RESULT).read_text())['steps'] == 300
+  assert 'agents.train exited with' in json.loads(
+      (tmp_path / 'bad-seed0' / sweep.FAILED).read_text())['error']
+  summary = (tmp_path / 'summary.md').read_text()
+  assert '| good | 0 | 300 |' in summary and summary.count('| failed |') == 1
 
 
 def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):

@@ -5,9 +5,10 @@
 
 - walk: ω_v = 0 for 30 m, no fall, class walk (periodic DS, no flight), 0.4–0.8 m/s;
 - run: ω_v = 2.5 for 30 m, no fall, class run (periodic flight, no DS), at least 1.8 m/s;
-- sweep: 30 commands evenly over 0…2.93, 30 m each: no fall, the mean speed rising with ω_v
-  (no drop between neighbouring commands larger than SPEED_DROP_TOLERANCE; the detail says
-  whether it rises strictly), walk at the lowest command and run at the highest;
+- sweep: 30 commands evenly over 0…2.93, 30 m each: no fall; the mean speed rising with ω_v:
+  no command more than SPEED_DROP_TOLERANCE slower than the fastest lower command, and each
+  third of the commands faster on average than the third below it (the detail says whether it
+  rises strictly); walk at the lowest command and run at the highest;
 - transitions: the three profiles with 0.6 s ramps, no fall, the commanded gait at the end;
 - steps: every step height from 0 to the paper's (walk 10 mm, run 8 mm) by 1 mm crossed for
   30 m without a fall.
@@ -32,7 +33,7 @@ TIME_LIMIT = 90.0                              # [s]: slower than 1/3 m/s is a f
 WALK_SPEED = (0.4, 0.8)                        # [m/s] at ω_v = 0
 RUN_MIN_SPEED = 1.8                            # [m/s] at ω_v = 2.5
 SWEEP_COMMANDS = tuple(np.round(np.linspace(0.0, 2.93, 30), 3))
-SPEED_DROP_TOLERANCE = 0.15                    # [m/s] between neighbouring sweep commands
+SPEED_DROP_TOLERANCE = 0.15                    # [m/s] below the fastest of the lower commands
 STEP_MAX_MM = {'walk': 10, 'run': 8}           # §3.4's largest steps crossed in the paper
 COMMANDS = {'walk': suite.WALK_COMMAND, 'run': suite.RUN_COMMAND}
 DEFAULT_START = {'initial_speed': tasks.INITIAL_SPEED, 'initial_leg_split': tasks.INITIAL_LEG_SPLIT}
@@ -96,9 +97,20 @@ def outcome(row, trace):
   return trials_lib.measure(row, trace, SKIP)
 
 
+def _select(rows, check, start, expected, **match):
+  """The rows of one check and start (and `match`); exactly `expected` of them, or the gate's
+  trials and rows disagree and nothing may be judged."""
+  found = [r for r in rows if r['check'] == check and r['start'] == start
+           and all(r.get(k) == v for k, v in match.items())]
+  if len(found) != expected:
+    raise ValueError(f'{len(found)} rows for the {check} check from the {start} start '
+                     f'({match}), not {expected}')
+  return found
+
+
 def _steady(rows, name, start):
   """The walk or run check from its single row."""
-  (row,) = [r for r in rows if r['check'] == name and r['start'] == start]
+  (row,) = _select(rows, name, start, 1)
   problems = []
   if row['fell']:
     problems.append('fell')
@@ -116,8 +128,7 @@ def _steady(rows, name, start):
 
 
 def _sweep(rows, start):
-  rows = sorted((r for r in rows if r['check'] == 'sweep' and r['start'] == start),
-                key=lambda r: r['omega_v'])
+  rows = sorted(_select(rows, 'sweep', start, len(SWEEP_COMMANDS)), key=lambda r: r['omega_v'])
   problems = []
   failed = [r['omega_v'] for r in rows if r['fell'] or not r['reached']]
   if failed:
@@ -125,11 +136,16 @@ def _sweep(rows, start):
                     f'(ω_v = {", ".join(f"{w:g}" for w in failed[:5])}'
                     f'{", …" if len(failed) > 5 else ""})')
   speeds = np.array([r['mean_speed'] for r in rows])
+  below_best = np.maximum.accumulate(speeds) - speeds
+  if np.any(below_best > SPEED_DROP_TOLERANCE):
+    i = int(np.argmax(below_best))
+    problems.append(f'at ω_v = {rows[i]["omega_v"]:g}, {below_best[i]:.2f} m/s slower than '
+                    'at a lower command')
+  thirds = [float(np.mean(part)) for part in np.array_split(speeds, 3)]
+  if not thirds[0] < thirds[1] < thirds[2]:
+    problems.append('mean speed by thirds of the commands not rising: '
+                    + ' / '.join(f'{t:.2f}' for t in thirds) + ' m/s')
   drops = -np.diff(speeds)
-  if np.any(drops > SPEED_DROP_TOLERANCE):
-    i = int(np.argmax(drops))
-    problems.append(f'speed drops {drops[i]:.2f} m/s from ω_v = {rows[i]["omega_v"]:g} to '
-                    f'{rows[i + 1]["omega_v"]:g}')
   if rows[0]['gait'] != 'walk':
     problems.append(f'class {rows[0]["gait"]} at ω_v = {rows[0]["omega_v"]:g}')
   if rows[-1]['gait'] != 'run':
@@ -141,7 +157,7 @@ def _sweep(rows, start):
 
 def _transitions(rows, start):
   problems = []
-  for r in (r for r in rows if r['check'] == 'transition' and r['start'] == start):
+  for r in _select(rows, 'transition', start, len(trials_lib.TRANSITIONS)):
     want = trials_lib.TRANSITIONS[r['profile']]
     if r['fell']:
       problems.append(f'{r["profile"]}: fell')
@@ -152,8 +168,8 @@ def _transitions(rows, start):
 
 
 def _steps(rows, start, name):
-  rows = sorted((r for r in rows if r['check'] == 'steps' and r['start'] == start
-                 and r['commanded'] == name), key=lambda r: r['step_height_mm'])
+  rows = sorted(_select(rows, 'steps', start, STEP_MAX_MM[name] + 1, commanded=name),
+                key=lambda r: r['step_height_mm'])
   failed = [r['step_height_mm'] for r in rows if r['fell'] or not r['reached']]
   detail = (f'fails at {", ".join(map(str, failed))} mm' if failed
             else f'0–{STEP_MAX_MM[name]} mm crossed')

@@ -71,8 +71,9 @@ def run(policy_path, out, config):
 
 
 def software_versions():
-  """{package: installed version} of the packages a report's numbers depend on."""
-  return {name: importlib.metadata.version(name) for name in SOFTWARE}
+  """{package: installed version} of the packages a report's numbers depend on; a local build
+  label ('+cpu', '+cu130') is left out, so that every build of one release reads alike."""
+  return {name: importlib.metadata.version(name).split('+')[0] for name in SOFTWARE}
 
 
 def software_line(versions):
