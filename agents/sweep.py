@@ -26,6 +26,7 @@ import time
 from absl import app, flags
 
 from agents import sweep_results
+from agents.sweep_results import FAILED, RESULT
 
 # Each condition's flags, added to the sweep's `base` and the command's --steps and --seed.
 SWEEPS = {
@@ -49,8 +50,6 @@ SWEEPS = {
         'c_hip_0.5': {'c_hip': 0.5},
     }},
 }
-RESULT = 'result.json'   # a finished trial's marker and summary
-FAILED = 'failed.json'   # a trial whose retries are spent: its last error
 SETTINGS = 'sweep.json'  # the command's settings, checked on a re-run
 _PR_SET_PDEATHSIG = 1
 
@@ -168,8 +167,9 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
         except ray.exceptions.RayError as e:  # its retries are spent, or Ray gave it up
           failed[name] = str(e).strip().splitlines()[-1]
           sweep_results.write_json(os.path.join(out, name, FAILED), {'error': failed[name]})
-      sweep_results.write_summary(out, table)
-      print(sweep_results.progress_lines(out, table), flush=True)
+      states = sweep_results.snapshot(out, table)
+      sweep_results.write_summary(out, table, states)
+      print(sweep_results.progress_lines(table, states), flush=True)
   finally:
     ray.shutdown()
   if failed:

@@ -15,6 +15,8 @@ from agents.atomic import write_atomically
 
 SUMMARY = 'summary.md'
 FIGURE = 'fig13.png'
+RESULT = 'result.json'   # a finished trial's marker and summary
+FAILED = 'failed.json'   # a trial whose retries are spent: its last error
 FINAL_EPISODES = 20      # the final return is the mean of the last this many episodes
 CURVE_BINS = 50          # steps bins of a learning curve
 
@@ -59,16 +61,25 @@ def _condition(name):
   return name.rsplit('-seed', 1)[0]
 
 
-def summary_lines(out, table):
-  """The Markdown table of every trial of `table` ({name: flags}) under `out`."""
+def snapshot(out, table):
+  """{trial name: (its `trial_result`, its state: done, failed, running or pending)} of every
+  trial of `table` ({name: flags}) under `out`, read once for the summary and the progress."""
+  states = {}
+  for name in table:
+    workdir = os.path.join(out, name)
+    r = trial_result(workdir)
+    states[name] = (r, 'done' if os.path.exists(os.path.join(workdir, RESULT))
+                    else 'failed' if os.path.exists(os.path.join(workdir, FAILED))
+                    else 'running' if r['steps'] else 'pending')
+  return states
+
+
+def summary_lines(table, states):
+  """The Markdown table of every trial of `table`, from its `snapshot`."""
   lines = ['| condition | seed | steps | wall | gate | time to gate | final return | '
            'distance ω_v = 0 / 1 / 2.5 [m] | state |', '|---|---|---|---|---|---|---|---|---|']
   for name, trial_flags in table.items():
-    workdir = os.path.join(out, name)
-    r = trial_result(workdir)
-    state = ('done' if os.path.exists(os.path.join(workdir, 'result.json'))
-             else 'failed' if os.path.exists(os.path.join(workdir, 'failed.json'))
-             else 'running' if r['steps'] else 'pending')
+    r, state = states[name]
     gate = r['time_to_gate']
     to_gate = f'{gate["steps"]:,} steps, {gate["wall_s"] / 60:.0f} min' if gate else '–'
     distances = ' / '.join(f'{v:.1f}' for v in r['distances'].values()) or '–'
@@ -79,10 +90,10 @@ def summary_lines(out, table):
   return lines
 
 
-def progress_lines(out, table):
-  """One line per trial: its condition, seed, steps so far and state."""
-  return '\n'.join(f'[sweep] {name}: {trial_result(os.path.join(out, name))["steps"]:,} / '
-                   f'{trial_flags.get("total_steps", "default")} steps'
+def progress_lines(table, states):
+  """One line per trial of `table`, from its `snapshot`: steps so far, and state."""
+  return '\n'.join(f'[sweep] {name}: {states[name][0]["steps"]:,} / '
+                   f'{trial_flags.get("total_steps", "default")} steps, {states[name][1]}'
                    for name, trial_flags in table.items())
 
 
@@ -127,9 +138,11 @@ def plot(out, table, path):
   plt.close(fig)
 
 
-def write_summary(out, table):
-  """Writes `summary.md` and `fig13.png` into `out`; returns the summary's text."""
-  text = '\n'.join([f'# Sweep in `{os.path.basename(out)}`', ''] + summary_lines(out, table)
+def write_summary(out, table, states=None):
+  """Writes `summary.md` and `fig13.png` into `out` (from `states`, a `snapshot`, else a new
+  one); returns the summary's text."""
+  states = snapshot(out, table) if states is None else states
+  text = '\n'.join([f'# Sweep in `{os.path.basename(out)}`', ''] + summary_lines(table, states)
                    + ['', f'Learning curves: {FIGURE}.', ''])
   def write(tmp):
     with open(tmp, 'w') as f:
