@@ -1,17 +1,17 @@
-"""Half of each SAC update, computed in a second process: `ActorWorker`.
+"""SAC updates run beside the environment step, and half of each in a second process.
 
+`Updates` runs `SAC.update`'s functions in three calls, `prepare` / `start` / `finish`, so that
+the trainer can step the environment and draw the next batch while an update is in flight.
 SAC's simultaneous update (Haarnoja et al., 2018, Alg. 1) takes the critics' and the actor's
-gradients at the same parameters, so they are independent. With
-`agent.actor_worker = ActorWorker(agent)`, `SAC.prepare_update` hands the batch and its noise to
-the worker (`stage`, possibly while the job before runs) and `SAC.start_update` starts it there
-(`start`): the worker computes the TD target (`SAC.td_target`) and then the actor's gradients
-(`SAC.actor_gradients`), on one copy of the parameters and gradients in shared memory. The
-caller (`agents.train`) steps the environment meanwhile, and `SAC.finish_update` computes the
-critics' gradients from the target as soon as it is in. If the worker has not begun the
-target when `finish_update` asks for it (a caller with nothing to do in between), the caller
-computes it and the worker goes straight to the actor: a job's `claim` semaphore goes to
-whichever side tries first. The numbers are those of the one-process update, bit for bit
-(`tests/test_actor_worker.py`); the work is only spread over two cores.
+gradients at the same parameters, so they are independent. With an `ActorWorker`, `prepare`
+hands the batch and its noise to the worker (`stage`, possibly while the job before runs) and
+`start` starts it there: the worker computes the TD target (`SAC.td_target`) and then the
+actor's gradients (`SAC.actor_gradients`), on one copy of the parameters and gradients in
+shared memory. `finish` computes the critics' gradients from the target as soon as it is in.
+If the worker has not begun the target when `finish` asks for it (a caller with nothing to do
+in between), the caller computes it and the worker goes straight to the actor: a job's `claim`
+semaphore goes to whichever side tries first. The numbers are those of `SAC.update`, bit for
+bit (`tests/test_actor_worker.py`); the work is only spread over two cores.
 
 Hand-offs are POSIX semaphores, tried in a spin before blocking: a try is ~1 µs, where a pipe's
 round trip costs ~76 µs on these machines (BUILD_NOTES, session 4). A side that has waited
@@ -33,12 +33,91 @@ POLL_S = 0.1           # a blocked side checks that the other one lives this oft
 _FAILED = 1            # the worker's status once a job or its start-up failed (0 before)
 
 
+class Updates:
+  """`agent`'s updates in three steps, with the TD target and the actor's gradients in
+  `worker` (an `ActorWorker`) when given, else here."""
+
+  def __init__(self, agent, worker=None):
+    self.agent, self.worker = agent, worker
+    self._prepared = None  # the batch, noise and ω_s of a prepared update
+    self._pending = None   # ... and α, once started
+
+  @torch.no_grad()
+  def prepare(self, obs, action, reward, next_obs, discount):
+    """Readies an update on a batch: draws its noise (`SAC.draw_noise`) and hands batch and
+    noise to the worker. It reads no parameter, so it may run while the update before is in
+    flight. The update's ω_s (`agent.symmetry_loss_weight`) is fixed here, its α at `start`."""
+    if self._prepared is not None:
+      raise RuntimeError('prepare() twice without start()')
+    omega_s = self.agent.symmetry_loss_weight
+    noise, next_noise = self.agent.draw_noise(len(obs), omega_s)
+    if self.worker is not None:
+      self.worker.stage(obs, noise, reward, next_obs, discount, next_noise)
+    self._prepared = (obs, action, reward, next_obs, discount, noise, next_noise, omega_s)
+
+  def start(self):
+    """Starts the prepared update at the current α: with a worker, the TD target and then the
+    actor's gradients begin there. What the caller does before `finish` overlaps them."""
+    if self._pending is not None:
+      raise RuntimeError('start() while an update is in flight')
+    if self._prepared is None:
+      raise RuntimeError('start() without prepare()')
+    *inputs, omega_s = self._prepared
+    self._prepared, alpha = None, float(self.agent.alpha)
+    if self.worker is not None:
+      self.worker.start(alpha, omega_s)
+    self._pending = (*inputs, alpha, omega_s)
+
+  @torch.no_grad()
+  def finish(self, meanwhile=None):
+    """Ends the update in flight with `SAC.step`; returns its metrics.
+
+    `meanwhile()`, if given, runs once the critics' gradients are in, while the worker
+    finishes the actor's (without a worker, once both are in): work for the caller that must
+    not touch the parameters, such as drawing the next batch. If it raises, the update in
+    flight is dropped, and an update it prepared stays prepared.
+    """
+    if self._pending is None:
+      raise RuntimeError('finish() without a start()')
+    obs, action, reward, next_obs, discount, noise, next_noise, alpha, omega_s = self._pending
+    self._pending = None
+    agent, worker = self.agent, self.worker
+    if worker is None:
+      gradients = agent.gradients(obs, action, reward, next_obs, discount, noise, next_noise,
+                                  alpha, omega_s)
+      if meanwhile is not None:
+        meanwhile()
+      return agent.step(*gradients)
+    try:
+      target = worker.target(lambda: agent.td_target(reward, next_obs, discount, next_noise,
+                                                     alpha))
+      critic_loss, q = agent.critic_gradients(obs, action, target)
+      if meanwhile is not None:
+        meanwhile()
+    except BaseException:
+      worker.abandon()  # so that the next update starts afresh
+      raise
+    actor_loss, log_prob = worker.result()
+    return agent.step(critic_loss, actor_loss, q, log_prob)
+
+  def update(self, obs, action, reward, next_obs, discount):
+    """`prepare`, `start`, then `finish`: the numbers of `SAC.update`."""
+    self.prepare(obs, action, reward, next_obs, discount)
+    self.start()
+    return self.finish()
+
+  def close(self):
+    """Ends the worker's process, if any."""
+    if self.worker is not None:
+      self.worker.close()
+
+
 class ActorWorker:
   """A process that computes `td_target` and `actor_gradients` for `agent`'s updates.
 
-  Moves `agent`'s flat parameters, gradients and target parameters to shared memory. Attach it as
-  `agent.actor_worker`; `close()` ends the process. An exception there is raised here, as a
-  RuntimeError carrying its traceback.
+  Moves `agent`'s flat parameters, gradients and target parameters to shared memory. `Updates`
+  drives it; `close()` ends the process. An exception there is raised here, as a RuntimeError
+  carrying its traceback.
   """
 
   def __init__(self, agent):

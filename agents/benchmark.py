@@ -22,7 +22,7 @@ from absl import app, flags
 from absl.testing import flagsaver
 
 from agents import malloc, train
-from agents.actor_worker import ActorWorker
+from agents.actor_worker import ActorWorker, Updates
 from agents.collector import Collector
 from agents.replay import Replay
 from agents.sac import SAC
@@ -39,17 +39,16 @@ def this_agent_rate(updates, actor_worker):
   `actor_worker`. Back-to-back updates leave nothing to overlap, so this side mostly claims
   the TD target and the worker computes the actor's gradients only."""
   agent = SAC(OBS, ACT)
-  if actor_worker:
-    agent.actor_worker = ActorWorker(agent)
+  runner = Updates(agent, ActorWorker(agent) if actor_worker else None)
   try:
-    return _updates_per_s(agent, updates)
+    return _updates_per_s(runner, updates)
   finally:
-    if actor_worker:
-      agent.actor_worker.close()
+    runner.close()
 
 
 def _updates_per_s(agent, updates):
-  """Updates/s of `agent` on one fixed random batch, after 20 to warm up."""
+  """Updates/s of `agent` (an object with `update(batch)`) on one fixed random batch, after
+  20 to warm up."""
   g = torch.Generator().manual_seed(0)
   data = (torch.randn(BATCH, OBS, generator=g), torch.rand(BATCH, ACT, generator=g) * 2 - 1,
           torch.randn(BATCH, generator=g), torch.randn(BATCH, OBS, generator=g),

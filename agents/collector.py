@@ -4,8 +4,8 @@ A `Collector` owns the environment, its own copy of the actor (in numpy: `ActorC
 the random stream of the exploration noise. Each `request(explore_uniformly,
 actor_parameters)` copies the learner's actor parameters and takes one control step;
 `result()` returns the packed transition (obs, action, reward with f_sym, next_obs, discount,
-last). The trainer requests step t + 1 after `start_update` of update t and before
-`finish_update`, so the action of step t + 1 comes from the actor after update t − 1.
+last). The trainer requests step t + 1 after `Updates.start` of update t and before
+`Updates.finish`, so the action of step t + 1 comes from the actor after update t − 1.
 
 `CollectorProcess` runs the same `Collector` in a second process, so that the environment
 step and the learner's update overlap on two cores. Both give the same transitions for the

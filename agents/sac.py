@@ -10,9 +10,8 @@ twice the arithmetic. So `update` writes the backward pass out by hand (it is a 
 products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam (torch's
 fused kernel) and the Polyak average on it in a few calls. `tests/test_sac.py` checks each
 gradient against autograd on the same batch and noise. An update has three parts: the TD target,
-the critics' gradients from it, and the actor's; `prepare_update` / `start_update` /
-`finish_update` let the first and last run in an `agents.actor_worker` process while the caller
-steps the environment and readies the next batch.
+the critics' gradients from it, and the actor's; `agents.actor_worker.Updates` runs the first
+and last in a second process while the caller steps the environment and readies the next batch.
 """
 
 import dataclasses
@@ -49,6 +48,7 @@ class Actor(nn.Module):
     first, second, head = self.layer_sizes(obs_size, action_size, hidden)
     self.trunk = nn.Sequential(nn.Linear(*first), nn.ReLU(), nn.Linear(*second), nn.ReLU())
     self.head = nn.Linear(*head)
+    self.layers = (self.trunk[0], self.trunk[2], self.head)  # a plain tuple: not registered twice
 
   @staticmethod
   def layer_sizes(obs_size, action_size, hidden):
@@ -61,21 +61,23 @@ class Actor(nn.Module):
     return sum((inputs + 1) * outputs
                for inputs, outputs in cls.layer_sizes(obs_size, action_size, hidden))
 
+  def activations(self, obs):
+    """[obs, hidden 1, hidden 2, head output (μ, raw log σ)]: the forward pass, its
+    activations kept for the learner's backward pass."""
+    x = [obs]
+    for i, layer in enumerate(self.layers):
+      y = nn.functional.linear(x[-1], layer.weight, layer.bias)  # what `layer(x)` computes
+      x.append(y.relu_() if i < 2 else y)
+    return x
+
   def distribution(self, obs):
-    mean, log_std = self.head(self.trunk(obs)).chunk(2, dim=-1)
+    """(μ, log σ) of the pre-tanh Gaussian, log σ clamped to [LOG_STD_MIN, LOG_STD_MAX]."""
+    mean, log_std = self.activations(obs)[-1].chunk(2, dim=-1)
     return mean, torch.clamp(log_std, LOG_STD_MIN, LOG_STD_MAX)
 
   def forward(self, obs):
-    """The deterministic action tanh(mean)."""
+    """The deterministic action tanh(μ)."""
     return torch.tanh(self.distribution(obs)[0])
-
-  def sample(self, obs, generator=None):
-    """(action, log π(action|obs)) with the reparameterisation trick."""
-    mean, log_std = self.distribution(obs)
-    std = log_std.exp()
-    pre_tanh = mean + std * torch.randn(mean.shape, generator=generator)
-    action = torch.tanh(pre_tanh)
-    return action, squashed_log_prob(pre_tanh, mean, log_std)
 
 
 def relu_backward_(grad, output):
@@ -86,12 +88,6 @@ def relu_backward_(grad, output):
 def log_one_minus_tanh_squared(u):
   """log(1 − tanh(u)²) = 2·(log 2 − u − softplus(−2u)), stable for large |u|."""
   return 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))
-
-
-def squashed_log_prob(pre_tanh, mean, log_std):
-  """log π of tanh(pre_tanh) for pre_tanh ~ N(mean, exp(log_std)²), summed over dimensions."""
-  gaussian = -0.5 * ((pre_tanh - mean) / log_std.exp())**2 - log_std - HALF_LOG_TWO_PI
-  return (gaussian - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
 
 
 class TwinQ(nn.Module):
@@ -160,11 +156,6 @@ def f_sym_of(actions, mirror_action_index):
   rows = len(actions) // 2
   action, mirrored = actions[:rows], actions[rows:]
   return -((action - mirrored[:, mirror_action_index])**2).sum(-1)
-
-
-def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
-  """Eq. 7 per row of `obs`, with the deterministic actions of `actor`."""
-  return f_sym_of(actor(with_mirrored(obs, mirror_obs_index)), mirror_action_index)
 
 
 class FlatParameters:
@@ -238,7 +229,7 @@ class Adam:
 
 
 class SAC:
-  """The learner: networks, optimiser and one `update` per environment step."""
+  """The learner: networks, optimiser, and `update`, one per environment step."""
 
   def __init__(self, obs_size, action_size, config=Config(), mirror=None):
     """Args: `mirror` = (observation permutation, action permutation), needed for symmetry."""
@@ -246,7 +237,6 @@ class SAC:
     self.actor = Actor(obs_size, action_size, config.hidden)
     self.critic = TwinQ(obs_size, action_size, config.hidden)
     self.critic_target = TwinQ(obs_size, action_size, config.hidden)
-    self._actor_layers = (self.actor.trunk[0], self.actor.trunk[2], self.actor.head)
     self._actor_size = sum(p.numel() for p in self.actor.parameters())
     self.params = FlatParameters(self.actor, self.critic)
     self.target_params = FlatParameters(self.critic_target)
@@ -264,11 +254,6 @@ class SAC:
     self.mirror = mirror
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     self.obs_size, self.action_size = obs_size, action_size
-    # Computes `td_target` and `actor_gradients` in another process when set
-    # (`agents.actor_worker`).
-    self.actor_worker = None
-    self._prepared = None  # the batch and noise of a prepared update
-    self._pending = None   # ... and α, once started
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
 
@@ -282,22 +267,42 @@ class SAC:
     return self.log_alpha.exp()[0]
 
   @torch.no_grad()
-  def act(self, obs, deterministic=False):
-    """Actions for a (batch, obs_size) tensor: sampled, or tanh(mean) when `deterministic`."""
-    return self.actor(obs) if deterministic else self.actor.sample(obs)[0]
+  def update(self, obs, action, reward, next_obs, discount):
+    """One SAC update (Haarnoja et al., 2018, Alg. 1) on a batch; returns its metrics.
+
+    Both losses are taken at the same θ, then one Adam step of critics and actor (and α),
+    then the Polyak average of the target critics. `agents.actor_worker.Updates` runs the
+    same functions, split over two processes.
+    """
+    omega_s = self.symmetry_loss_weight
+    noise, next_noise = self.draw_noise(len(obs), omega_s)
+    return self.step(*self.gradients(obs, action, reward, next_obs, discount, noise, next_noise,
+                                     float(self.alpha), omega_s))
 
   @torch.no_grad()
-  def f_sym(self, obs):
-    """Eq. 7, f_sym = −|π(s) − Ψ_a(π(Ψ_o(s)))|², per row of `obs`."""
-    return f_sym(self.actor, obs, *self.mirror)
+  def gradients(self, obs, action, reward, next_obs, discount, noise, next_noise, alpha,
+                omega_s):
+    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ at the current θ, for the
+    noise of `draw_noise`, temperature α and mirror-loss weight ω_s; returns (critic loss,
+    actor loss, Q(s, a), log π(ã|s))."""
+    target = self.td_target(reward, next_obs, discount, next_noise, alpha)
+    actor_loss, log_prob = self.actor_gradients(obs, noise, alpha, omega_s)
+    critic_loss, q = self.critic_gradients(obs, action, target)
+    return critic_loss, actor_loss, q, log_prob
+
+  def draw_noise(self, batch, omega_s):
+    """(ε for ã ~ π(·|s), ε' for a' ~ π(·|s')), standard normal (batch, action_size) each, in
+    one draw from torch's global stream. With the mirror loss (ω_s > 0) the draw also covers
+    the Ψ_o(s) rows, which use no noise, so that the stream does not depend on where an
+    update's parts run."""
+    n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
+    noise = torch.randn(n_policy + batch, self.action_size)
+    return noise[:batch], noise[n_policy:]
 
   def _policy(self, obs, noise):
     """The actor on `obs`, and a = tanh(μ + σ·noise) with log π(a|s) for its first len(noise)
     rows; returns (layer activations, μ, raw log σ, clamped log σ, σ, a, log π)."""
-    x = [obs]
-    for i, layer in enumerate(self._actor_layers):
-      y = torch.addmm(layer.bias, x[-1], layer.weight.t())
-      x.append(y.relu_() if i < 2 else y)
+    x = self.actor.activations(obs)
     mean, raw_log_std = x[-1].chunk(2, dim=-1)
     log_std = raw_log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
     rows = len(noise)
@@ -325,7 +330,7 @@ class SAC:
     error = q - target
     batch = len(obs)
     self.critic.backward(acts, error * (2.0 / batch),
-                         grads=self.params.grads[2 * len(self._actor_layers):])
+                         grads=self.params.grads[2 * len(self.actor.layers):])
     return (error**2).sum() / batch, q
 
   @torch.no_grad()
@@ -365,100 +370,25 @@ class SAC:
     in_range = log_std == raw_log_std  # the clamp passes gradient inside its range
     upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)
     grads = self.params.grads
-    for i in reversed(range(len(self._actor_layers))):
+    layers = self.actor.layers
+    for i in reversed(range(len(layers))):
       below = x[i]
       torch.mm(upstream.t(), below, out=grads[2 * i])
       torch.sum(upstream, 0, out=grads[2 * i + 1])
       if i > 0:
-        upstream = relu_backward_(torch.mm(upstream, self._actor_layers[i].weight), below)
+        upstream = relu_backward_(torch.mm(upstream, layers[i].weight), below)
     return actor_loss, log_prob_pi
 
   @torch.no_grad()
-  def prepare_update(self, obs, action, reward, next_obs, discount):
-    """Readies an update on a batch: draws its noise (one draw from torch's global stream for
-    ã ~ π(·|s) and a' ~ π(·|s')) and, with `actor_worker` set, hands batch and noise to the
-    worker. It reads no parameter, so it may run while the update before is in flight. The
-    update's ω_s (`symmetry_loss_weight`) is fixed here, its α at `start_update`."""
-    if self._prepared is not None:
-      raise RuntimeError('prepare_update() twice without start_update()')
-    batch, omega_s = len(obs), self.symmetry_loss_weight
-    n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
-    noise = torch.randn(n_policy + batch, self.action_size)
-    noise, next_noise = noise[:batch], noise[n_policy:]
-    if self.actor_worker is not None:
-      self.actor_worker.stage(obs, noise, reward, next_obs, discount, next_noise)
-    self._prepared = (obs, action, reward, next_obs, discount, noise, next_noise, omega_s)
-
-  @torch.no_grad()
-  def start_update(self):
-    """Starts the prepared update at the current α: with `actor_worker` set, the TD target
-    and then the actor's gradients begin there. What the caller does before `finish_update`
-    overlaps them."""
-    if self._pending is not None:
-      raise RuntimeError('start_update() while an update is in flight')
-    if self._prepared is None:
-      raise RuntimeError('start_update() without prepare_update()')
-    *inputs, omega_s = self._prepared
-    self._prepared, alpha = None, float(self.alpha)
-    if self.actor_worker is not None:
-      self.actor_worker.start(alpha, omega_s)
-    self._pending = (*inputs, alpha, omega_s)
-
-  @torch.no_grad()
-  def finish_update(self, meanwhile=None):
-    """One Adam step of critics and actor (and α), then the Polyak update; returns tensors.
-
-    `meanwhile()`, if given, runs once the critics' gradients are in, while the actor worker
-    finishes the actor's (without a worker, once both are in): work for the caller that must
-    not touch the parameters, such as drawing the next batch. If it raises, the update in
-    flight is dropped, and an update it prepared stays prepared.
-    """
-    critic_loss, actor_loss, q, log_prob = self._finish_gradients(meanwhile)
+  def step(self, critic_loss, actor_loss, q, log_prob):
+    """Applies the gradients in `self.params.grad`: one Adam step of critics and actor (and
+    α), then the Polyak average of the target critics. Returns the update's metrics."""
     self.optimizer.step(self.params.grad)
     if self.alpha_optimizer is not None:  # loss −log α·(log π + target entropy), averaged
       self.alpha_optimizer.step(-(log_prob + self.target_entropy).mean().reshape(1))
     self.target_params.data.lerp_(self.params.data[self._actor_size:], self.config.tau)
     return {'critic_loss': critic_loss, 'actor_loss': actor_loss, 'q': q.mean(),
             'entropy': -log_prob.mean()}
-
-  def update(self, obs, action, reward, next_obs, discount):
-    """`prepare_update`, `start_update`, then `finish_update`."""
-    self.prepare_update(obs, action, reward, next_obs, discount)
-    self.start_update()
-    return self.finish_update()
-
-  def gradients(self, obs, action, reward, next_obs, discount):
-    """Fills `self.params.grad` with d(critic loss + actor loss)/dθ, without a step; returns
-    (critic loss, actor loss, Q(s, a), log π(ã|s))."""
-    self.prepare_update(obs, action, reward, next_obs, discount)
-    self.start_update()
-    return self._finish_gradients()
-
-  @torch.no_grad()
-  def _finish_gradients(self, meanwhile=None):
-    """Both losses at the same θ: the simultaneous update of Haarnoja et al. (2018, Alg. 1)."""
-    if self._pending is None:
-      raise RuntimeError('finish_update() without a start_update()')
-    obs, action, reward, next_obs, discount, noise, next_noise, alpha, omega_s = self._pending
-    self._pending = None
-    worker = self.actor_worker
-    if worker is None:
-      target = self.td_target(reward, next_obs, discount, next_noise, alpha)
-      actor_loss, log_prob = self.actor_gradients(obs, noise, alpha, omega_s)
-      critic_loss, q = self.critic_gradients(obs, action, target)
-      if meanwhile is not None:
-        meanwhile()
-      return critic_loss, actor_loss, q, log_prob
-    try:
-      target = worker.target(lambda: self.td_target(reward, next_obs, discount, next_noise, alpha))
-      critic_loss, q = self.critic_gradients(obs, action, target)
-      if meanwhile is not None:
-        meanwhile()
-    except BaseException:
-      worker.abandon()  # so that the next update starts afresh
-      raise
-    actor_loss, log_prob = worker.result()
-    return critic_loss, actor_loss, q, log_prob
 
   def state_dict(self):
     state = {

@@ -14,7 +14,6 @@ critics' half (`agents.actor_worker`); the environment may step in another (`age
 `--init_from` starts a run from another run's networks and replay, for fine-tuning.
 """
 
-import csv
 import dataclasses
 import json
 import os
@@ -26,8 +25,8 @@ import torch
 from absl import app, flags, logging
 
 import biped_suite
-from agents import checkpoint, csvfile, evaluation, malloc, policy
-from agents.actor_worker import ActorWorker
+from agents import checkpoint, csvfile, evaluation, malloc, options, policy
+from agents.actor_worker import ActorWorker, Updates
 from agents.collector import Collector, CollectorProcess, unpack
 from agents.experiments import gate
 from agents.progress import ProgressLine, training_status
@@ -36,65 +35,9 @@ from agents.sac import SAC, Config
 from biped_suite import curriculum, suite
 
 FLAGS = flags.FLAGS
-flags.DEFINE_string('workdir', None, 'Folder for logs, checkpoints and the policy file.')
-flags.DEFINE_integer('total_steps', 10_000_000, 'Environment steps in all (the paper: 10M).')
-flags.DEFINE_integer('seed', 0, 'Seed of the environment, the networks and the replay draws.')
-flags.DEFINE_enum('curriculum', 'paper', ['paper', 'scaled'],
-                  'paper: Table 2 at its step counts (LP1 to 0.5M, LP2 to 3M, then LP3); '
-                  'scaled: the same phase shares stretched to --total_steps.')
-flags.DEFINE_enum('symmetry', 'reward', ['reward', 'loss', 'off'],
-                  'f_sym (Eq. 7) added to the reward as the paper does, as an actor mirror loss '
-                  '(Yu et al. 2018), or not at all.')
-flags.DEFINE_bool('resume', False, 'Continue from --workdir/checkpoint.pt if it exists.')
-flags.DEFINE_integer('checkpoint_every', 50_000, 'Steps between checkpoints (at episode ends).')
-flags.DEFINE_integer('eval_every', 50_000, 'Steps between evaluations (at episode ends).')
-flags.DEFINE_integer('learning_starts', 5_000, 'Uniform random actions before learning starts.')
-flags.DEFINE_integer('replay_size', 1_000_000, 'Replay capacity: the most recent transitions.')
-flags.DEFINE_integer('batch_size', 256, 'Mini-batch size.')
-flags.DEFINE_integer('hidden', 100, 'Units in each of the two hidden layers.')
-flags.DEFINE_float('gamma', 0.99, 'Discount γ.')
-flags.DEFINE_float('alpha', 0.2, 'Entropy temperature α (initial value with --autotune).')
-flags.DEFINE_bool('autotune', False, 'Tune α towards entropy −2.')
-flags.DEFINE_float('tau', 0.005, 'Polyak rate of the target critics.')
-flags.DEFINE_float('lr', 3e-4, 'Adam learning rate of actor and critics.')
-flags.DEFINE_integer('threads', 1, 'torch threads.')
-flags.DEFINE_bool('normalise', True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).')
-flags.DEFINE_list('fixed_omega_v_range', [], 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
-flags.DEFINE_list('omega_v_range', [], 'low,high: ω_v range of every phase (default: Table 2).')
-flags.DEFINE_float('low_command_probability', 0.0,
-                   'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
-                   '(0: the paper).')
-flags.DEFINE_string('init_from', None,
-                    'A checkpoint.pt whose networks and optimiser state start this run at step 0; '
-                    'the replay.pt beside it, if any, is its replay, else the policy (not random '
-                    'actions) fills one for --learning_starts steps.')
-flags.DEFINE_bool('without_lp1', False, 'Drop LP1 (Fig. 13F).')
-flags.DEFINE_bool('without_lp2', False, 'Drop LP2 (Fig. 13E).')
-flags.DEFINE_float('forward_threshold', 0.0, 'f_forward = −C1 when ẋ is below this [m/s].')
-flags.DEFINE_float('initial_speed', 0.0, 'Forward hip speed at reset [m/s].')
-flags.DEFINE_float('initial_leg_split', 0.2, 'φ_r = −φ_l at reset [rad].')
-flags.DEFINE_enum('hip_spring', 'leg_to_hip', ['leg_to_hip', 'leg_to_leg'], 'Hip spring layout.')
-flags.DEFINE_list('step_height_range', [],
-                  'low,high [m]: train every episode on the stepped terrain of §3.4 with a step '
-                  'height drawn from [low, high] (default: flat ground, as the paper).')
-flags.DEFINE_float('k_hip', None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).')
-flags.DEFINE_float('c_hip', None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).')
-flags.DEFINE_bool('gate', True,
-                  'At each evaluation until one passes, run the gate (agents.experiments.gate) '
-                  'on the current actor, stopping at its first failing stage; keep the first '
-                  'actor that passes as best.safetensors.')
-flags.DEFINE_float('progress_every', 5.0, 'Seconds between progress lines.')
-flags.DEFINE_enum('collector', 'inline', ['process', 'inline'],
-                  'Step the environment in this process (inline) or in a second one, beside the '
-                  'learner\'s update (process). The same transitions either way.')
-flags.DEFINE_enum('actor_gradients', 'process', ['process', 'inline'],
-                  'Compute the actor\'s half of each update in a second process while this one '
-                  'computes the critics\' (process), or both here (inline). The same numbers '
-                  'either way. On 2 cores, use one second process, not both (BUILD_NOTES).')
+options.define_flags(FLAGS)
 
 EVAL_COMMANDS = (0.0, 1.0, 2.5)
-# Flags that may change on --resume: they change no result.
-SPEED_ONLY = {'collector', 'actor_gradients'}
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
@@ -103,72 +46,35 @@ EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'ep
 BEST = 'best.safetensors'  # the first evaluated actor that passes the gate
 
 
-def build_curriculum(flag_values):
-  """Table 2 with the ablations the flags ask for."""
+def build_curriculum(args):
+  """Table 2 with the ablations `args` ask for."""
   schedule = curriculum.PAPER
-  if flag_values.fixed_omega_v_range and flag_values.omega_v_range:
+  if args.fixed_omega_v_range and args.omega_v_range:
     raise ValueError('pass --fixed_omega_v_range or --omega_v_range, not both')
-  if flag_values.fixed_omega_v_range:
-    schedule = schedule.with_omega_v_range(_range(flag_values.fixed_omega_v_range),
-                                           ('LP1', 'LP2'))
-  if flag_values.omega_v_range:
-    schedule = schedule.with_omega_v_range(_range(flag_values.omega_v_range), schedule.names)
-  if flag_values.without_lp1:
+  if args.fixed_omega_v_range:
+    schedule = schedule.with_omega_v_range(args.fixed_omega_v_range, ('LP1', 'LP2'))
+  if args.omega_v_range:
+    schedule = schedule.with_omega_v_range(args.omega_v_range, schedule.names)
+  if args.without_lp1:
     schedule = schedule.without('LP1')
-  if flag_values.without_lp2:
+  if args.without_lp2:
     schedule = schedule.without('LP2')
   return schedule
 
 
-def _range(values, what='ω_v'):
-  """(low, high) from a two-item flag list."""
-  if len(values) != 2:
-    raise ValueError(f'a {what} range is two numbers low,high; got {values}')
-  return tuple(float(v) for v in values)
-
-
-class CsvLog:
-  """An append-only CSV; on resume, rows past the checkpoint's step are dropped."""
-
-  def __init__(self, path, fields, keep_until_step=None):
-    self.path, self.fields = path, fields
-    rows = []
-    if keep_until_step is not None and os.path.exists(path):
-      with open(path) as f:
-        rows = [r for r in csv.DictReader(f) if int(r['step']) <= keep_until_step]
-    with open(path, 'w', newline='') as f:
-      writer = csv.DictWriter(f, fields)
-      writer.writeheader()
-      writer.writerows(rows)
-
-  def write(self, row):
-    with open(self.path, 'a', newline='') as f:
-      csv.DictWriter(f, self.fields).writerow(csvfile.format_row(row))
-
-
-def environment_kwargs(flag_values):
-  """The task options of every environment of the run: the body, the start, the reward."""
-  return dict(normalise=flag_values.normalise, forward_threshold=flag_values.forward_threshold,
-              initial_speed=flag_values.initial_speed,
-              initial_leg_split=flag_values.initial_leg_split, hip_spring=flag_values.hip_spring,
-              k_hip=flag_values.k_hip, c_hip=flag_values.c_hip)
-
-
-def task_kwargs(flag_values):
+def task_kwargs(args):
   """The `train` task's options."""
-  steps = flag_values.step_height_range
-  return dict(environment_kwargs(flag_values),
-              low_command_probability=flag_values.low_command_probability,
-              step_height_range=_range(steps, 'step height') if steps else None)
+  return dict(args.task_options(), low_command_probability=args.low_command_probability,
+              step_height_range=args.step_height_range or None)
 
 
-def evaluate(agent, flag_values, seed):
+def evaluate(agent, args):
   """One deterministic 10 s episode at each ω_v of EVAL_COMMANDS."""
   actor = policy.Policy(agent.actor, {})
   results = []
   for omega_v in EVAL_COMMANDS:
     env = suite.load('passive_biped', 'command', task_kwargs=dict(
-        random=seed, omega_v=omega_v, **environment_kwargs(flag_values)))
+        random=args.seed, omega_v=omega_v, **args.task_options()))
     results.append((omega_v, evaluation.run_episode(env, actor)))
     env.close()
   agent.actor.train()
@@ -190,224 +96,250 @@ def gate_actor(actor, workdir, run_config):
   return passed, checks
 
 
-def train(flag_values):
-  """The training loop; returns the SAC agent."""
-  workdir = flag_values.workdir
-  os.makedirs(workdir, exist_ok=True)
-  torch.set_num_threads(flag_values.threads)
-  malloc.keep_freed_memory()
-  torch.manual_seed(flag_values.seed)
-  schedule = build_curriculum(flag_values)
-  total = flag_values.total_steps
-  scale_to = total if flag_values.curriculum == 'scaled' else None
-
-  def phase_at(step):
-    return schedule.phase_at(step, scale_to)
-
-  config = Config(hidden=flag_values.hidden, gamma=flag_values.gamma, alpha=flag_values.alpha,
-                  autotune=flag_values.autotune, tau=flag_values.tau, actor_lr=flag_values.lr,
-                  critic_lr=flag_values.lr, batch_size=flag_values.batch_size)
-  agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
-              mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
-                      biped_suite.observation.MIRROR_ACTION_PERMUTATION))
-  replay = Replay(flag_values.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
-  run_config = {name: flag_values[name].value for name in (
-      'total_steps', 'seed', 'curriculum', 'symmetry', 'learning_starts', 'replay_size',
-      'batch_size', 'hidden', 'gamma', 'alpha', 'autotune', 'tau', 'lr', 'normalise',
-      'fixed_omega_v_range', 'without_lp1', 'without_lp2', 'forward_threshold', 'initial_speed',
-      'initial_leg_split', 'hip_spring', 'collector', 'omega_v_range', 'init_from',
-      'low_command_probability', 'actor_gradients', 'k_hip', 'c_hip', 'step_height_range')}
-  run_config['phases'] = [dataclasses.asdict(p) for p in schedule.phases]
-  run_config = json.loads(json.dumps(run_config))  # as it reads back from a checkpoint
-
-  step, episode, wall_before = 0, 0, 0.0
-  ckpt_path = os.path.join(workdir, checkpoint.CHECKPOINT)
-  replay_path = os.path.join(workdir, checkpoint.REPLAY)
-  resuming = flag_values.resume and os.path.exists(ckpt_path)
-  if not resuming and os.path.exists(ckpt_path):
-    raise ValueError(f'{workdir} holds a checkpoint of an earlier run: pass --resume to '
-                     'continue it, or use another --workdir')
-  last_eval = 0
-  time_to_gate = None  # {'steps', 'wall_s'} of the first actor that passed the gate
-  if resuming:
-    state = checkpoint.load(ckpt_path)
-    # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
-    extendable = {'total_steps'} if run_config['curriculum'] == 'paper' else set()
-    extendable |= SPEED_ONLY
-    # A flag newer than the checkpoint must be at its default.
-    stored = {k: state['config'].get(k, json.loads(json.dumps(flag_values[k].default)))
-              for k in run_config if k != 'phases'}
-    stored['phases'] = state['config'].get('phases')
-    differ = sorted(k for k in run_config if k not in extendable and stored[k] != run_config[k])
-    if differ:
-      raise ValueError(f'{ckpt_path} was written with other values of {differ}')
-    agent.load_state_dict(state['agent'])
-    step, episode, wall_before = state['step'], state['episode'], state['wall_s']
-    last_eval = state.get('last_eval', step)
-    time_to_gate = state.get('time_to_gate')
-    torch.set_rng_state(state['torch_rng'])
-    _load_replay(replay, replay_path, step)
-    logging.info('resumed at step %d (episode %d)', step, episode)
-  elif flag_values.init_from:
-    _init_agent(agent, flag_values.init_from)
-    _init_replay(replay, os.path.join(os.path.dirname(flag_values.init_from), checkpoint.REPLAY))
-  with open(os.path.join(workdir, 'config.json'), 'w') as f:
-    json.dump(run_config, f, indent=2)
-  keep = step if resuming else None
-  log = CsvLog(os.path.join(workdir, 'log.csv'), LOG_FIELDS, keep)
-  eval_log = CsvLog(os.path.join(workdir, 'eval.csv'), EVAL_FIELDS, keep)
-  writer = _tensorboard(workdir)
-
-  def save_checkpoint():
-    checkpoint.save(replay_path, {**replay.state_dict(), 'step': step})
-    checkpoint.save(ckpt_path, {
-        'agent': agent.state_dict(), 'step': step, 'episode': episode, 'last_eval': last_eval,
-        'time_to_gate': time_to_gate, 'wall_s': wall_before + time.time() - start,
-        'config': run_config,
-        'torch_rng': torch.get_rng_state(), **collector.state()})
-    policy.save(os.path.join(workdir, 'policy.safetensors'), agent.actor, run_config)
-
-  make_collector = CollectorProcess if flag_values.collector == 'process' else Collector
-  collector = make_collector(task_kwargs(flag_values), flag_values.seed, flag_values.hidden,
-                             symmetry_reward=flag_values.symmetry == 'reward')
-  start = time.time()
-  first_step = step
-  last_checkpoint = step
-  progress = ProgressLine(flag_values.progress_every)
-
-  def progress_text():
-    return training_status(step, total, phase.name, episode, last_return, step - first_step,
-                           time.time() - start)
-
+def train(args):
+  """Trains with the `options.RunOptions` `args`; returns the SAC agent."""
+  run = Run(args)
   try:
-    if flag_values.actor_gradients == 'process':
-      agent.actor_worker = ActorWorker(agent)
-    if resuming:
-      collector.load_state(state)
+    run.loop()
+  finally:
+    run.close()
+  return run.agent
+
+
+class Run:
+  """One training run: its agent, replay, environment, logs and counters, restored from the
+  checkpoint on --resume."""
+
+  def __init__(self, args):
+    self.args = args
+    os.makedirs(args.workdir, exist_ok=True)
+    torch.set_num_threads(args.threads)
+    malloc.keep_freed_memory()
+    torch.manual_seed(args.seed)
+    self.schedule = build_curriculum(args)
+    self.config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
+                         autotune=args.autotune, tau=args.tau, actor_lr=args.lr,
+                         critic_lr=args.lr, batch_size=args.batch_size)
+    self.agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, self.config,
+                     mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
+                             biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+    self.replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE,
+                         biped_suite.ACTION_SIZE)
+    self.run_config = json.loads(json.dumps({  # as it reads back from a checkpoint
+        **args.recorded(), 'phases': [dataclasses.asdict(p) for p in self.schedule.phases]}))
+    self.step, self.episode, self.wall_before = 0, 0, 0.0
+    self.last_eval = 0
+    self.time_to_gate = None  # {'steps', 'wall_s'} of the first actor that passed the gate
+    self.ckpt_path = os.path.join(args.workdir, checkpoint.CHECKPOINT)
+    self.replay_path = os.path.join(args.workdir, checkpoint.REPLAY)
+    state = self._restore()
+    with open(os.path.join(args.workdir, 'config.json'), 'w') as f:
+      json.dump(self.run_config, f, indent=2)
+    keep = self.step if state else None
+    self.log = csvfile.Log(os.path.join(args.workdir, 'log.csv'), LOG_FIELDS, keep)
+    self.eval_log = csvfile.Log(os.path.join(args.workdir, 'eval.csv'), EVAL_FIELDS, keep)
+    self.writer = _tensorboard(args.workdir)
+    make_collector = CollectorProcess if args.collector == 'process' else Collector
+    self.collector = make_collector(task_kwargs(args), args.seed, args.hidden,
+                                    symmetry_reward=args.symmetry == 'reward')
+    try:
+      self.updates = Updates(self.agent, ActorWorker(self.agent)
+                             if args.actor_gradients == 'process' else None)
+    except BaseException:
+      self.collector.close()
+      raise
+    if state:
+      self.collector.load_state(state)
+    self.start = time.time()
+    self.last_checkpoint = self.step
+    self.first_step = self.step
     # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
     # A run that starts from trained networks fills its replay with the policy's actions, or
     # learns at once from the replay it found beside them.
-    refill_until = (max(step, flag_values.learning_starts) if len(replay)
-                    else step + flag_values.learning_starts)
-    if flag_values.init_from and len(replay) and not resuming:
-      refill_until = step
-    uniform_until = 0 if flag_values.init_from else refill_until
-    phase = phase_at(step)
-    collector.set_phase(phase)
-    agent.symmetry_loss_weight = phase.weights.omega_s if flag_values.symmetry == 'loss' else 0.0
-    collector.reset()
-    collector.request(step < uniform_until, agent.actor_parameters)
+    self.refill_until = (max(self.step, args.learning_starts) if len(self.replay)
+                         else self.step + args.learning_starts)
+    if args.init_from and len(self.replay) and not state:
+      self.refill_until = self.step
+    self.uniform_until = 0 if args.init_from else self.refill_until
+    self.phase = None
+    self.ahead = None  # step t + 1's `_take_step()`, run during update t
+    self.window_start, self.window_updates = self.start, 0  # updates per second, per episode
+    self.last_return = None
+    self.progress = ProgressLine(args.progress_every)
+
+  def _restore(self):
+    """Loads the checkpoint on --resume (returning its state), or the --init_from networks."""
+    args = self.args
+    exists = os.path.exists(self.ckpt_path)
+    if exists and not args.resume:
+      raise ValueError(f'{args.workdir} holds a checkpoint of an earlier run: pass --resume '
+                       'to continue it, or use another --workdir')
+    if not exists:
+      if args.init_from:
+        _init_agent(self.agent, args.init_from)
+        _init_replay(self.replay, os.path.join(os.path.dirname(args.init_from),
+                                               checkpoint.REPLAY))
+      return None
+    state = checkpoint.load(self.ckpt_path)
+    # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
+    extendable = {'total_steps'} if args.curriculum == 'paper' else set()
+    stored = {**options.from_recorded(state['config']).recorded(),
+              'phases': state['config'].get('phases')}
+    differ = sorted(k for k in self.run_config
+                    if k not in extendable | options.SPEED_OPTIONS
+                    and stored[k] != self.run_config[k])
+    if differ:
+      raise ValueError(f'{self.ckpt_path} was written with other values of {differ}')
+    self.agent.load_state_dict(state['agent'])
+    self.step, self.episode, self.wall_before = state['step'], state['episode'], state['wall_s']
+    self.last_eval = state.get('last_eval', self.step)
+    self.time_to_gate = state.get('time_to_gate')
+    torch.set_rng_state(state['torch_rng'])
+    _load_replay(self.replay, self.replay_path, self.step)
+    logging.info('resumed at step %d (episode %d)', self.step, self.episode)
+    return state
+
+  def wall_s(self):
+    """Seconds of training, over every resumed part of the run."""
+    return self.wall_before + time.time() - self.start
+
+  def loop(self):
+    """Steps, updates and logs until --total_steps: one update per environment step."""
+    total = self.args.total_steps
+    self._enter_phase(self.schedule.phase_at(self.step, self._scale_to()))
+    self._start_episode()
     ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
-    window_start, window_updates, last_return = time.time(), 0, None
-
-    def take_step():
-      """The transition of the step requested, added to the replay, and whether the batch of
-      its update is prepared (not before learning starts)."""
-      transition = unpack(collector.result())
-      replay.add(*transition[:5])
-      updating = step + 1 >= refill_until
-      if updating:
-        agent.prepare_update(*replay.sample(config.batch_size))
-      return transition, updating
-
-    def take_step_ahead():
-      nonlocal ahead
-      ahead = take_step()
-
-    ahead = None  # step t + 1's take_step(), run during update t (`finish_update(meanwhile)`)
-    while step < total:
-      (obs, action, reward, next_obs, discount, last), updating = ahead or take_step()
-      ahead = None
-      step += 1
+    self.window_start = time.time()
+    while self.step < total:
+      (obs, action, reward, next_obs, discount, last), updating = (
+          self.ahead or self._take_step())
+      self.ahead = None
+      self.step += 1
       if updating:  # the actor worker starts on update t ...
-        agent.start_update()
-      stepping = not last and step < total
+        self.updates.start()
+      stepping = not last and self.step < total
       if stepping:  # ... while step t + 1 runs, on the actor before update t
-        collector.request(step < uniform_until, agent.actor_parameters)
+        self._request_step()
       if updating:
-        metrics = agent.finish_update(meanwhile=take_step_ahead if stepping else None)
-        window_updates += 1
+        metrics = self.updates.finish(meanwhile=self._take_step_ahead if stepping else None)
+        self.window_updates += 1
       ep_return += reward
       ep_length += 1
       ep_speed += abs(float(next_obs[0]))
-
       if last:
-        episode += 1
-        now = time.time()
-        row = dict(step=step, phase=phase.name, episode=episode, omega_v=float(obs[-1]),
-                   episode_return=ep_return, episode_length=ep_length,
-                   mean_abs_x_dot=ep_speed / ep_length, fell=int(discount == 0),
-                   alpha=float(agent.alpha), updates_per_s=window_updates / (now - window_start),
-                   wall_s=wall_before + now - start,
-                   **{k: float(v) for k, v in metrics.items()})
-        log.write(row)
-        if writer is not None:
-          for key in ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha', *metrics):
-            writer.add_scalar(key, row[key], step)
-        last_return = ep_return
-        window_start, window_updates = now, 0
+        self._log_episode(float(obs[-1]), ep_return, ep_length, ep_speed, discount, metrics)
         ep_return, ep_length, ep_speed = 0.0, 0, 0.0
-        if step - last_eval >= flag_values.eval_every or step >= total:
-          time_to_gate = evaluate_and_gate(agent, flag_values, run_config, eval_log, step,
-                                           phase.name, time_to_gate,
-                                           wall_before + time.time() - start)
-          last_eval = step
-        if step - last_checkpoint >= flag_values.checkpoint_every or step >= total:
-          save_checkpoint()
-          last_checkpoint = step
-        new_phase = phase_at(step)
-        if new_phase != phase:
-          logging.info('step %d: %s -> %s', step, phase.name, new_phase.name)
-          phase = new_phase
-          collector.set_phase(phase)
-          if flag_values.symmetry == 'loss':
-            agent.symmetry_loss_weight = phase.weights.omega_s
-        if step < total:
-          collector.reset()
-          collector.request(step < uniform_until, agent.actor_parameters)
+      if last or self.step >= total:  # a run may end mid-episode
+        self._evaluate_and_checkpoint()
+      if last and self.step < total:
+        self._enter_phase(self.schedule.phase_at(self.step, self._scale_to()))
+        self._start_episode()
+      self.progress.show(self._progress_text, force=self.step >= total)
 
-      progress.show(progress_text, force=step >= total)
-    if last_eval < step:  # the run ended mid-episode: its final actor is evaluated too
-      time_to_gate = evaluate_and_gate(agent, flag_values, run_config, eval_log, step,
-                                       phase.name, time_to_gate,
-                                       wall_before + time.time() - start)
-      last_eval = step
-    if step - last_checkpoint > 0:
-      save_checkpoint()  # mid-episode: extending a finished run starts a new episode here
-  finally:
+  def _scale_to(self):
+    return self.args.total_steps if self.args.curriculum == 'scaled' else None
+
+  def _take_step(self):
+    """The transition of the step requested, added to the replay, and whether the batch of
+    its update is prepared (not before learning starts)."""
+    transition = unpack(self.collector.result())
+    self.replay.add(*transition[:5])
+    updating = self.step + 1 >= self.refill_until
+    if updating:
+      self.updates.prepare(*self.replay.sample(self.config.batch_size))
+    return transition, updating
+
+  def _take_step_ahead(self):
+    self.ahead = self._take_step()
+
+  def _request_step(self):
+    self.collector.request(self.step < self.uniform_until, self.agent.actor_parameters)
+
+  def _start_episode(self):
+    self.collector.reset()
+    self._request_step()
+
+  def _enter_phase(self, phase):
+    """Sets the curriculum phase (its reward weights, ω_v range and ω_s) for the next episode."""
+    if phase == self.phase:
+      return
+    if self.phase is not None:
+      logging.info('step %d: %s -> %s', self.step, self.phase.name, phase.name)
+    self.phase = phase
+    self.collector.set_phase(phase)
+    self.agent.symmetry_loss_weight = (phase.weights.omega_s if self.args.symmetry == 'loss'
+                                       else 0.0)
+
+  def _log_episode(self, omega_v, ep_return, ep_length, ep_speed, discount, metrics):
+    self.episode += 1
+    now = time.time()
+    row = dict(step=self.step, phase=self.phase.name, episode=self.episode, omega_v=omega_v,
+               episode_return=ep_return, episode_length=ep_length,
+               mean_abs_x_dot=ep_speed / ep_length, fell=int(discount == 0),
+               alpha=float(self.agent.alpha),
+               updates_per_s=self.window_updates / (now - self.window_start),
+               wall_s=self.wall_s(), **{k: float(v) for k, v in metrics.items()})
+    self.log.write(row)
+    if self.writer is not None:
+      for key in ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha', *metrics):
+        self.writer.add_scalar(key, row[key], self.step)
+    self.last_return = ep_return
+    self.window_start, self.window_updates = now, 0
+
+  def _evaluate_and_checkpoint(self):
+    """At an episode end, or the run's end: evaluates and checkpoints when they are due."""
+    final = self.step >= self.args.total_steps
+    if self.step - self.last_eval >= self.args.eval_every or (final and self.last_eval < self.step):
+      self._evaluate()
+      self.last_eval = self.step
+    if self.step - self.last_checkpoint >= self.args.checkpoint_every or (
+        final and self.last_checkpoint < self.step):
+      self._save_checkpoint()
+      self.last_checkpoint = self.step
+
+  def _evaluate(self):
+    """The gate on the actor until one has passed (then its `best.safetensors`), and one 10 s
+    episode per EVAL_COMMANDS, into eval.csv."""
+    verdict = ''
+    if self.args.gate and self.time_to_gate is None:
+      passed, checks = gate_actor(self.agent.actor, self.args.workdir, self.run_config)
+      verdict = 'pass' if passed else 'fail: ' + ', '.join(
+          f'{c.name} ({c.start})' for c in checks if not c.passed)
+      if passed:
+        self.time_to_gate = {'steps': self.step, 'wall_s': round(self.wall_s())}
+        policy.save(os.path.join(self.args.workdir, BEST), self.agent.actor, self.run_config,
+                    {'time_to_gate': self.time_to_gate, 'gate': gate.table(checks)})
+        logging.info('step %d: the gate passes; %s written', self.step, BEST)
+    for command, result in evaluate(self.agent, self.args):
+      self.eval_log.write(dict(
+          step=self.step, phase=self.phase.name, omega_v=command, distance=result.distance,
+          mean_speed=result.mean_speed, fell=int(result.fell),
+          episode_return=result.episode_return, gate=verdict,
+          **_gate_columns(self.time_to_gate)))
+
+  def _save_checkpoint(self):
+    checkpoint.save(self.replay_path, {**self.replay.state_dict(), 'step': self.step})
+    checkpoint.save(self.ckpt_path, {
+        'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
+        'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
+        'wall_s': self.wall_s(), 'config': self.run_config,
+        'torch_rng': torch.get_rng_state(), **self.collector.state()})
+    policy.save(os.path.join(self.args.workdir, 'policy.safetensors'), self.agent.actor,
+                self.run_config)
+
+  def _progress_text(self):
+    return training_status(self.step, self.args.total_steps, self.phase.name, self.episode,
+                           self.last_return, self.step - self.first_step,
+                           time.time() - self.start)
+
+  def close(self):
     try:
-      collector.close()
+      self.collector.close()
     finally:
-      if agent.actor_worker is not None:
-        agent.actor_worker.close()
-        agent.actor_worker = None
-    progress.close()
-    if writer is not None:
-      writer.close()
-  return agent
-
-
-def evaluate_and_gate(agent, flag_values, run_config, eval_log, step, phase_name, time_to_gate,
-                      wall_s):
-  """One evaluation at `step`: the gate on the actor until one has passed (then its
-  `best.safetensors`), and one 10 s episode per EVAL_COMMANDS, into eval.csv. Returns the
-  run's time_to_gate, None until the gate has passed."""
-  verdict = ''
-  if flag_values.gate and time_to_gate is None:
-    passed, checks = gate_actor(agent.actor, flag_values.workdir, run_config)
-    verdict = 'pass' if passed else 'fail: ' + ', '.join(
-        f'{c.name} ({c.start})' for c in checks if not c.passed)
-    if passed:
-      time_to_gate = {'steps': step, 'wall_s': round(wall_s)}
-      policy.save(os.path.join(flag_values.workdir, BEST), agent.actor, run_config,
-                  {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
-      logging.info('step %d: the gate passes; %s written', step, BEST)
-  for command, result in evaluate(agent, flag_values, flag_values.seed):
-    eval_log.write(dict(step=step, phase=phase_name, omega_v=command, distance=result.distance,
-                        mean_speed=result.mean_speed, fell=int(result.fell),
-                        episode_return=result.episode_return, gate=verdict,
-                        **_gate_columns(time_to_gate)))
-  return time_to_gate
+      self.updates.close()
+    self.progress.close()
+    if self.writer is not None:
+      self.writer.close()
 
 
 def _gate_columns(time_to_gate):
@@ -471,7 +403,11 @@ def main(argv):
   del argv
   if not FLAGS.workdir:
     raise app.UsageError('--workdir is required')
-  train(FLAGS)
+  try:
+    args = options.from_flags(FLAGS)
+  except ValueError as e:
+    raise app.UsageError(str(e)) from e
+  train(args)
 
 
 if __name__ == '__main__':

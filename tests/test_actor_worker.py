@@ -8,42 +8,44 @@ import time
 import pytest
 import torch
 
-from agents.actor_worker import ActorWorker
+from agents.actor_worker import ActorWorker, Updates
 from agents.sac import SAC, Config
 from test_sac import ACT, MIRROR, OBS, batch
 
 
 def trained(config, target_in=None, updates=4):
-  """Parameters, α and the last update's numbers after `updates` updates from seed 0: inline
-  (`target_in` None), or with a worker and the TD target computed in the 'worker' or 'here'.
-  Also how many targets were computed here."""
+  """Parameters, α and the last update's numbers after `updates` updates from seed 0: by
+  `SAC.update` (`target_in` None), or by `Updates` with a worker and the TD target computed in
+  the 'worker' or 'here'. Also how many targets were computed here."""
   torch.manual_seed(0)
   agent = SAC(OBS, ACT, config, mirror=MIRROR)
   here = []
   td_target = agent.td_target
   agent.td_target = lambda *args: here.append(1) or td_target(*args)
-  if target_in:
-    agent.actor_worker = ActorWorker(agent)
-    pid = agent.actor_worker._process.pid  # pylint: disable=protected-access
+  torch.manual_seed(1)
+  if not target_in:
+    for i in range(updates):
+      metrics = agent.update(*batch(seed=i))
+    return agent.params.data.clone(), agent.log_alpha.clone(), metrics, len(here)
+  runner = Updates(agent, ActorWorker(agent))
+  pid = runner.worker._process.pid  # pylint: disable=protected-access
   try:
-    torch.manual_seed(1)
-    agent.prepare_update(*batch(seed=0))
+    runner.prepare(*batch(seed=0))
     for i in range(updates):
       if target_in == 'here':  # the worker is held until this side has claimed the target
         os.kill(pid, signal.SIGSTOP)
         threading.Timer(0.2, os.kill, (pid, signal.SIGCONT)).start()
-      agent.start_update()
+      runner.start()
       if target_in == 'worker':  # the worker claims the target meanwhile
-        claim = agent.actor_worker._claim  # pylint: disable=protected-access
+        claim = runner.worker._claim  # pylint: disable=protected-access
         deadline = time.time() + 30
         while claim.get_value() and time.time() < deadline:
           time.sleep(0.001)
       # The next batch is staged while this update is in flight, as the trainer does.
-      metrics = agent.finish_update(meanwhile=(
-          lambda i=i: agent.prepare_update(*batch(seed=i + 1))) if i + 1 < updates else None)
+      metrics = runner.finish(meanwhile=(
+          lambda i=i: runner.prepare(*batch(seed=i + 1))) if i + 1 < updates else None)
   finally:
-    if target_in:
-      agent.actor_worker.close()
+    runner.close()
   return agent.params.data.clone(), agent.log_alpha.clone(), metrics, len(here)
 
 
@@ -63,24 +65,25 @@ def test_updates_with_a_worker_equal_inline_updates_bit_for_bit(config, target_i
 
 @pytest.fixture
 def agent_with_worker():
+  """`Updates` of a fresh agent, with a worker."""
   agent = SAC(OBS, ACT, Config(batch_size=32))
-  agent.actor_worker = ActorWorker(agent)
-  yield agent
-  agent.actor_worker.close()
+  runner = Updates(agent, ActorWorker(agent))
+  yield runner
+  runner.close()
 
 
 def test_an_error_in_the_worker_is_raised_with_its_traceback(agent_with_worker):
-  agent_with_worker.symmetry_loss_weight = 0.1  # without mirror permutations: fails there
+  agent_with_worker.agent.symmetry_loss_weight = 0.1  # without mirror permutations: fails there
   with pytest.raises(RuntimeError, match='(?s)actor worker failed.*TypeError'):
     agent_with_worker.update(*batch())
-  agent_with_worker.symmetry_loss_weight = 0.0
+  agent_with_worker.agent.symmetry_loss_weight = 0.0
   with pytest.raises(RuntimeError, match='(?s)actor worker failed.*TypeError'):  # stays failed
     agent_with_worker.update(*batch())
 
 
 def test_a_dead_worker_is_reported(agent_with_worker):
-  agent_with_worker.actor_worker._process.kill()  # pylint: disable=protected-access
-  agent_with_worker.actor_worker._process.join()  # pylint: disable=protected-access
+  agent_with_worker.worker._process.kill()  # pylint: disable=protected-access
+  agent_with_worker.worker._process.join()  # pylint: disable=protected-access
   with pytest.raises(RuntimeError, match='actor worker died'):
     agent_with_worker.update(*batch())
   with pytest.raises(RuntimeError, match='actor worker died'):  # and says so again
@@ -96,7 +99,7 @@ def test_a_failure_here_leaves_the_worker_ready_for_the_next_update(agent_with_w
 
 
 def test_a_failure_in_a_target_claimed_here_leaves_the_worker_ready(agent_with_worker):
-  worker = agent_with_worker.actor_worker
+  worker = agent_with_worker.worker
   pid = worker._process.pid  # pylint: disable=protected-access
   obs, _, reward, next_obs, discount = batch()
   noise = torch.zeros(32, ACT)
@@ -118,7 +121,7 @@ def test_a_failure_in_a_target_claimed_here_leaves_the_worker_ready(agent_with_w
 
 
 def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker):
-  worker = agent_with_worker.actor_worker
+  worker = agent_with_worker.worker
   with pytest.raises(RuntimeError, match='without a start'):
     worker.target(lambda: None)
   obs, _, reward, next_obs, discount = batch()
@@ -149,17 +152,17 @@ def test_calls_out_of_order_and_mismatched_batches_are_refused(agent_with_worker
   worker.start(0.2, 0.0)
   worker.target(lambda: torch.zeros(32))
   worker.result()
-  with pytest.raises(RuntimeError, match='finish_update\\(\\) without'):
-    agent_with_worker.finish_update()
-  with pytest.raises(RuntimeError, match='without prepare_update'):
-    agent_with_worker.start_update()
-  agent_with_worker.prepare_update(*batch())
+  with pytest.raises(RuntimeError, match='finish\\(\\) without'):
+    agent_with_worker.finish()
+  with pytest.raises(RuntimeError, match='without prepare'):
+    agent_with_worker.start()
+  agent_with_worker.prepare(*batch())
   with pytest.raises(RuntimeError, match='twice'):
-    agent_with_worker.prepare_update(*batch())
-  agent_with_worker.start_update()
-  agent_with_worker.prepare_update(*batch())
+    agent_with_worker.prepare(*batch())
+  agent_with_worker.start()
+  agent_with_worker.prepare(*batch())
   with pytest.raises(RuntimeError, match='in flight'):
-    agent_with_worker.start_update()
+    agent_with_worker.start()
 
 
 def test_a_worker_that_cannot_start_raises_its_error_here():
@@ -173,7 +176,6 @@ def test_a_worker_that_cannot_start_raises_its_error_here():
 def test_close_ends_the_process():
   agent = SAC(OBS, ACT, Config(batch_size=32))
   worker = ActorWorker(agent)
-  agent.actor_worker = worker
-  agent.update(*batch())
+  Updates(agent, worker).update(*batch())
   worker.close()
   assert not worker._process.is_alive()  # pylint: disable=protected-access

@@ -9,8 +9,10 @@ import torch
 
 import biped_suite
 from agents.replay import Replay
-from agents.sac import SAC, Actor, Adam, Config, squashed_log_prob
+from agents import sac
+from agents.sac import SAC, Actor, Adam, Config
 from balance import Balance
+from sac_reference import f_sym, sample
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE
 MIRROR = (biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
@@ -22,6 +24,14 @@ def batch(n=32, seed=0):
   return (torch.randn(n, OBS, generator=g), torch.rand(n, ACT, generator=g) * 2 - 1,
           torch.randn(n, generator=g), torch.randn(n, OBS, generator=g),
           (torch.rand(n, generator=g) > 0.3).float())
+
+
+def gradients(agent, obs, action, reward, next_obs, discount):
+  """`SAC.gradients` with noise drawn as `SAC.update` draws it."""
+  omega_s = agent.symmetry_loss_weight
+  noise = agent.draw_noise(len(obs), omega_s)
+  return agent.gradients(obs, action, reward, next_obs, discount, *noise, float(agent.alpha),
+                         omega_s)
 
 
 def reference_losses(agent, obs, action, reward, next_obs, discount, seed):
@@ -67,7 +77,7 @@ def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
     agent.actor.head.bias[2] = 10.0
   data = batch()
   torch.manual_seed(1)
-  critic_loss, actor_loss, q, log_prob = agent.gradients(*data)
+  critic_loss, actor_loss, q, log_prob = gradients(agent, *data)
   expected = reference_losses(agent, *data, seed=1)
   torch.testing.assert_close(critic_loss, expected[0].detach(), rtol=1e-5, atol=1e-5)
   torch.testing.assert_close(actor_loss, expected[1].detach(), rtol=1e-5, atol=1e-5)
@@ -109,19 +119,22 @@ def test_discount_zero_drops_the_bootstrap():
   torch.manual_seed(0)
   agent = SAC(OBS, ACT)
   obs, action, reward, next_obs, _ = batch()
-  loss, _, q, _ = agent.gradients(obs, action, reward, next_obs, torch.zeros(len(obs)))
+  loss, _, q, _ = gradients(agent, obs, action, reward, next_obs, torch.zeros(len(obs)))
   torch.testing.assert_close(loss, ((q - reward)**2).mean(1).sum())
 
 
-def test_tanh_log_prob_matches_a_numeric_change_of_variables():
-  mean = torch.tensor([[0.3, -1.2]], dtype=torch.float64)
-  log_std = torch.tensor([[-0.5, 0.4]], dtype=torch.float64)
-  u = torch.tensor([[4.0, -0.7]], dtype=torch.float64)
+def test_tanh_correction_is_log_of_the_jacobian_and_stays_finite_in_saturation():
+  u = torch.tensor([-9.0, -0.7, 0.0, 0.3, 4.0, 9.0], dtype=torch.float64)
   h = 1e-6
   dadu = (torch.tanh(u + h) - torch.tanh(u - h)) / (2 * h)   # numeric Jacobian of tanh
-  gaussian = (-0.5 * ((u - mean) / log_std.exp())**2 - log_std - 0.5 * math.log(2 * math.pi))
-  numeric = (gaussian - torch.log(dadu)).sum(-1)
-  torch.testing.assert_close(squashed_log_prob(u, mean, log_std), numeric, rtol=1e-6, atol=1e-6)
+  moderate = u.abs() < 5  # where the difference quotient keeps its digits
+  torch.testing.assert_close(sac.log_one_minus_tanh_squared(u)[moderate],
+                             torch.log(dadu)[moderate], rtol=1e-6, atol=1e-6)
+  torch.testing.assert_close(sac.log_one_minus_tanh_squared(u), torch.log(1 - torch.tanh(u)**2))
+  far = torch.tensor([-30.0, 30.0])  # float32: tanh(u)² rounds to 1, log(0) = −inf
+  assert torch.isinf(torch.log(1 - torch.tanh(far)**2)).all()
+  torch.testing.assert_close(sac.log_one_minus_tanh_squared(far),
+                             2 * (math.log(2.0) - far.abs()))
 
 
 def test_polyak_update_moves_targets_by_tau():
@@ -168,10 +181,10 @@ def mirror_symmetric_agent():
 def test_f_sym_is_zero_for_a_mirror_symmetric_policy_and_negative_otherwise():
   obs = batch(64)[0]
   symmetric = mirror_symmetric_agent()
-  torch.testing.assert_close(symmetric.f_sym(obs), torch.zeros(64), atol=1e-6, rtol=0)
+  torch.testing.assert_close(f_sym(symmetric.actor, obs, *MIRROR), torch.zeros(64), atol=1e-6, rtol=0)
   torch.manual_seed(0)
   plain = SAC(OBS, ACT, mirror=MIRROR)
-  assert torch.all(plain.f_sym(obs) < 0)
+  assert torch.all(f_sym(plain.actor, obs, *MIRROR) < 0)
 
 
 def test_symmetry_loss_needs_the_mirror_maps():
@@ -185,7 +198,8 @@ def evaluate(agent, env, episodes=5):
     time_step, total = env.reset(), 0.0
     while not time_step.last():
       obs = torch.as_tensor(time_step.observation, dtype=torch.float32)[None]
-      time_step = env.step(agent.act(obs, deterministic=True)[0].numpy())
+      with torch.no_grad():
+        time_step = env.step(agent.actor(obs)[0].numpy())
       total += time_step.reward
     returns.append(total)
   return float(np.mean(returns))
@@ -200,7 +214,7 @@ def test_sac_learns_to_balance_a_pendulum():
   time_step = env.reset()
   obs = torch.as_tensor(time_step.observation, dtype=torch.float32)
   for step in range(2000):
-    action = torch.rand(1) * 2 - 1 if step < 500 else agent.act(obs[None])[0]
+    action = torch.rand(1) * 2 - 1 if step < 500 else sample(agent.actor, obs[None])[0]
     time_step = env.step(action.numpy())
     next_obs = torch.as_tensor(time_step.observation, dtype=torch.float32)
     replay.add(obs, action, time_step.reward, next_obs, time_step.discount)

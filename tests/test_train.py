@@ -1,6 +1,7 @@
 """The training binary, checkpoints and policy files."""
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -13,30 +14,24 @@ import pytest
 import safetensors.torch
 import torch
 from absl import flags
-from absl.testing import flagsaver
 
 import biped_suite
 from biped_suite import curriculum, rewards
-from agents import checkpoint, policy, sac, train
+from agents import checkpoint, options, policy, sac, train
+from agents.actor_worker import Updates
 from agents.experiments import gate
 from agents.collector import ActorCopy, Collector, CollectorProcess, unpack
 from agents.replay import Replay
 from agents.sac import SAC, Actor, Config
+from sac_reference import f_sym, sample
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAST = dict(learning_starts=100, checkpoint_every=150, eval_every=10**9, replay_size=5000,
             progress_every=0.5, gate=False)
 
 
-@pytest.fixture(autouse=True, scope='module')
-def parsed_flags():
-  if not flags.FLAGS.is_parsed():
-    flags.FLAGS.mark_as_parsed()
-
-
 def run_in_process(workdir, **overrides):
-  with flagsaver.flagsaver(workdir=str(workdir), **{**FAST, **overrides}):
-    return train.train(flags.FLAGS)
+  return train.train(options.RunOptions(workdir=str(workdir), **{**FAST, **overrides}))
 
 
 @pytest.mark.parametrize('overrides', [
@@ -293,7 +288,7 @@ def test_init_from_starts_a_run_from_trained_networks(tmp_path):
   actor = Actor(14, 2, 100)
   actor.load_state_dict(a)
   with torch.no_grad():
-    expected = actor.sample(replay['obs'][:1], generator=torch.Generator().manual_seed(0))[0]
+    expected = sample(actor, replay['obs'][:1], generator=torch.Generator().manual_seed(0))
   torch.testing.assert_close(replay['action'][:1], expected)
 
 
@@ -333,15 +328,15 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
   run = dict(total_steps=total, symmetry=symmetry, curriculum='scaled')
   trained = run_in_process(tmp_path, actor_gradients=actor_gradients, **run)
 
-  with flagsaver.flagsaver(**FAST, **run):
-    torch.manual_seed(0)
-    agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, Config(),
-                mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
-                        biped_suite.observation.MIRROR_ACTION_PERMUTATION))
-    replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
-    collector = Collector(train.task_kwargs(flags.FLAGS), 0, 100,
-                          symmetry_reward=symmetry == 'reward')
-    schedule = train.build_curriculum(flags.FLAGS)
+  args = options.RunOptions(**FAST, **run)
+  torch.manual_seed(0)
+  agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, Config(),
+              mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
+                      biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+  replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
+  collector = Collector(train.task_kwargs(args), 0, 100, symmetry_reward=symmetry == 'reward')
+  schedule = train.build_curriculum(args)
+  updates = Updates(agent)
 
   def set_phase(phase):
     collector.set_phase(phase)
@@ -356,12 +351,12 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
     step += 1
     replay.add(obs, action, reward, next_obs, discount)
     if step >= starts:
-      agent.prepare_update(*replay.sample(256))
-      agent.start_update()
+      updates.prepare(*replay.sample(256))
+      updates.start()
     if not last:
       collector.request(step < starts, agent.actor_parameters)
     if step >= starts:
-      agent.finish_update()
+      updates.finish()
     if last:
       set_phase(schedule.phase_at(step, total))
       collector.reset()
@@ -411,8 +406,8 @@ def test_the_collectors_actions_and_f_sym_rewards_are_the_torch_actors():
         unpack(c.request(uniform, parameters) or c.result()) for c in collectors]
     with torch.no_grad():
       expected = (torch.rand(biped_suite.ACTION_SIZE, generator=twin) * 2 - 1 if uniform
-                  else actor.sample(obs[None], generator=twin)[0][0])
-      f = float(sac.f_sym(actor, obs[None], *mirror)[0])
+                  else sample(actor, obs[None], generator=twin)[0])
+      f = float(f_sym(actor, obs[None], *mirror)[0])
     torch.testing.assert_close(action, expected, rtol=0, atol=1e-5)
     torch.testing.assert_close(plain_action, action, rtol=0, atol=1e-6)  # 1 row, not 2
     bonus = rewards.support_scale(float(obs[-1]), True) * lp3.weights.omega_s * f
@@ -434,3 +429,48 @@ def test_gating_changes_no_training_number(tmp_path):
   for key, value in plain['agent'].items():
     if isinstance(value, torch.Tensor):
       assert torch.equal(gated['agent'][key], value), key
+
+
+def parse(*argv):
+  """The `RunOptions` of an agents.train command line."""
+  values = flags.FlagValues()
+  options.define_flags(values)
+  values(['agents.train', *argv])
+  return options.from_flags(values)
+
+
+def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_both():
+  paper = options.RunOptions()
+  default = parse('--workdir=w')
+  assert default == dataclasses.replace(paper, workdir='w', **options.RECIPES['default'])
+  assert parse('--workdir=w', '--recipe=paper') == dataclasses.replace(paper, workdir='w')
+  # A flag given wins over its recipe, even at the paper's value.
+  assert parse('--forward_threshold=0').forward_threshold == 0.0
+  assert parse('--recipe=paper', '--initial_speed=0.5').initial_speed == 0.5
+  assert parse('--step_height_range=0,0.01').step_height_range == (0.0, 0.01)
+
+
+def test_run_options_refuse_bad_values_with_the_option_named():
+  with pytest.raises(ValueError, match='curriculum must be one of'):
+    options.RunOptions(curriculum='fast')
+  with pytest.raises(ValueError, match='step_height_range is two numbers'):
+    options.RunOptions(step_height_range=(0.01, 0.0))
+  with pytest.raises(ValueError, match='omega_v_range is two numbers'):
+    options.RunOptions(omega_v_range=(1.0,))
+  with pytest.raises(ValueError):
+    options.RunOptions(omega_v_range=('a', 'b'))
+  result = subprocess.run([sys.executable, '-m', 'agents.train', '--workdir=unused',
+                           '--step_height_range=0.02,0.01'], cwd=ROOT, capture_output=True,
+                          text=True)
+  assert result.returncode != 0 and 'step_height_range is two numbers' in result.stderr
+
+
+def test_recorded_options_name_every_result_and_speed_option_and_no_run_option():
+  recorded = options.RunOptions(workdir='w', step_height_range=(0, 0.01)).recorded()
+  assert 'workdir' not in recorded and 'checkpoint_every' not in recorded
+  assert recorded['step_height_range'] == [0.0, 0.01] and recorded['collector'] == 'inline'
+  assert set(options.TASK_OPTIONS) == {'hip_spring', 'k_hip', 'c_hip', 'initial_speed',
+                                       'initial_leg_split', 'forward_threshold', 'normalise'}
+  # A config written before an option existed reads back with the paper's value of it.
+  old = {k: v for k, v in recorded.items() if k != 'low_command_probability'}
+  assert options.from_recorded(old).low_command_probability == 0.0

@@ -13,7 +13,7 @@ import shutil
 import tempfile
 import time
 
-from agents import evaluation, policy as policy_lib
+from agents import evaluation, options, policy as policy_lib
 from agents.progress import ProgressLine
 from biped_suite import gait, suite
 from biped_suite.trace import Recorder
@@ -22,8 +22,6 @@ class ExperimentError(ValueError):
   """Bad input to an experiment: nothing is written."""
 
 
-POLICY_TASK_OPTIONS = ('hip_spring', 'k_hip', 'c_hip', 'initial_speed', 'initial_leg_split',
-                       'forward_threshold', 'normalise')
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
 FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 
@@ -56,7 +54,7 @@ def environment_options(policy):
   from its sidecar; experiments run from that initial state, as §3.1 does ("from the initial
   state"). Built-in policies have none."""
   config = policy.meta.get('config', {})
-  return {name: config[name] for name in POLICY_TASK_OPTIONS if name in config}
+  return {name: config[name] for name in options.TASK_OPTIONS if name in config}
 
 
 def run_trial(trial, policy=None):

@@ -1,0 +1,173 @@
+"""The options of a training run, each named once, in `RunOptions`.
+
+The trainer's flags, the checkpoint's config (`recorded`), the policy sidecar and the task
+options of every environment of a run (`TASK_OPTIONS`) derive from it. Its defaults are the
+paper's literal reading (§2.3, Table 2); a recipe (`RECIPES`) is a set of changed defaults, and
+`python -m agents.train` uses the project's recipe unless told `--recipe=paper`.
+"""
+
+import dataclasses
+from typing import Optional
+
+# What a field is for (its `group` metadata):
+RESULT = 'result'  # defines the run: recorded, and a resumed run must have the same value
+SPEED = 'speed'    # how the run is computed, not what: recorded, may change on resume
+RUN = 'run'        # where and how often it writes: not recorded
+
+
+def option(default, help, *, group=RESULT, task=False, choices=None):  # pylint: disable=redefined-builtin
+  """A `RunOptions` field: its default, a one-line `help` with units, and metadata.
+
+  `task`: the option is a task option of every environment of the run (the body, the start
+  and the reward), which experiments read back from a policy's sidecar.
+  """
+  return dataclasses.field(default=default, metadata=dict(help=help, group=group, task=task,
+                                                          choices=choices))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+  """Everything `agents.train` needs; the defaults are the paper's."""
+
+  workdir: Optional[str] = option(None, 'Folder for logs, checkpoints and the policy file.',
+                                  group=RUN)
+  resume: bool = option(False, 'Continue from --workdir/checkpoint.pt if it exists.', group=RUN)
+  total_steps: int = option(10_000_000, 'Environment steps in all (the paper: 10M).')
+  seed: int = option(0, 'Seed of the environment, the networks and the replay draws.')
+  curriculum: str = option(
+      'paper', 'paper: Table 2 at its step counts (LP1 to 0.5M, LP2 to 3M, then LP3); '
+      'scaled: the same phase shares stretched to --total_steps.', choices=('paper', 'scaled'))
+  symmetry: str = option(
+      'reward', 'f_sym (Eq. 7) added to the reward as the paper does, as an actor mirror loss '
+      '(Yu et al. 2018), or not at all.', choices=('reward', 'loss', 'off'))
+  learning_starts: int = option(5_000, 'Uniform random actions before learning starts.')
+  replay_size: int = option(1_000_000, 'Replay capacity: the most recent transitions.')
+  batch_size: int = option(256, 'Mini-batch size.')
+  hidden: int = option(100, 'Units in each of the two hidden layers.')
+  gamma: float = option(0.99, 'Discount γ.')
+  alpha: float = option(0.2, 'Entropy temperature α (initial value with --autotune).')
+  autotune: bool = option(False, 'Tune α towards entropy −2.')
+  tau: float = option(0.005, 'Polyak rate of the target critics.')
+  lr: float = option(3e-4, 'Adam learning rate of actor and critics.')
+  normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).', task=True)
+  fixed_omega_v_range: tuple = option((), 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
+  omega_v_range: tuple = option((), 'low,high: ω_v range of every phase (default: Table 2).')
+  low_command_probability: float = option(
+      0.0, 'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
+      '(0: the paper).')
+  init_from: Optional[str] = option(
+      None, 'A checkpoint.pt whose networks and optimiser state start this run at step 0; the '
+      'replay.pt beside it, if any, is its replay, else the policy (not random actions) fills '
+      'one for --learning_starts steps.')
+  without_lp1: bool = option(False, 'Drop LP1 (Fig. 13F).')
+  without_lp2: bool = option(False, 'Drop LP2 (Fig. 13E).')
+  forward_threshold: float = option(0.0, 'f_forward = −C1 when ẋ is below this [m/s].',
+                                    task=True)
+  initial_speed: float = option(0.0, 'Forward hip speed at reset [m/s].', task=True)
+  initial_leg_split: float = option(0.2, 'φ_r = −φ_l at reset [rad].', task=True)
+  hip_spring: str = option('leg_to_hip', 'Hip spring layout.', task=True,
+                           choices=('leg_to_hip', 'leg_to_leg'))
+  step_height_range: tuple = option(
+      (), 'low,high [m]: train every episode on the stepped terrain of §3.4 with a step height '
+      'drawn from [low, high] (default: flat ground, as the paper).')
+  k_hip: Optional[float] = option(None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).',
+                                  task=True)
+  c_hip: Optional[float] = option(None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).',
+                                  task=True)
+  collector: str = option(
+      'inline', 'Step the environment in this process (inline) or in a second one, beside the '
+      "learner's update (process). The same transitions either way.", group=SPEED,
+      choices=('process', 'inline'))
+  actor_gradients: str = option(
+      'process', "Compute the actor's half of each update in a second process while this one "
+      "computes the critics' (process), or both here (inline). The same numbers either way. "
+      'On 2 cores, use one second process, not both (BUILD_NOTES).', group=SPEED,
+      choices=('process', 'inline'))
+  checkpoint_every: int = option(50_000, 'Steps between checkpoints (at episode ends).',
+                                 group=RUN)
+  eval_every: int = option(50_000, 'Steps between evaluations (at episode ends).', group=RUN)
+  gate: bool = option(
+      True, 'At each evaluation until one passes, run the gate (agents.experiments.gate) on the '
+      'current actor, stopping at its first failing stage; keep the first actor that passes as '
+      'best.safetensors.', group=RUN)
+  threads: int = option(1, 'torch threads.', group=RUN)
+  progress_every: float = option(5.0, 'Seconds between progress lines.', group=RUN)
+
+  def __post_init__(self):
+    for field in dataclasses.fields(self):
+      value = getattr(self, field.name)
+      choices = field.metadata['choices']
+      if choices and value not in choices:
+        raise ValueError(f'{field.name} must be one of {choices}, got {value!r}')
+      if field.type is tuple:  # a range: () or two numbers low <= high
+        value = tuple(float(v) for v in value)
+        if value and (len(value) != 2 or value[0] > value[1]):
+          raise ValueError(f'{field.name} is two numbers low,high with low <= high; '
+                           f'got {list(value)}')
+        object.__setattr__(self, field.name, value)
+
+  def recorded(self):
+    """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""
+    return {field.name: list(value) if isinstance(value, tuple) else value
+            for field, value in self._items() if field.metadata['group'] != RUN}
+
+  def task_options(self):
+    """The task options of every environment of the run (`TASK_OPTIONS`)."""
+    return {name: getattr(self, name) for name in TASK_OPTIONS}
+
+  def _items(self):
+    return ((field, getattr(self, field.name)) for field in dataclasses.fields(self))
+
+
+FIELDS = {field.name: field for field in dataclasses.fields(RunOptions)}
+TASK_OPTIONS = tuple(name for name, field in FIELDS.items() if field.metadata['task'])
+SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
+                          if field.metadata['group'] == SPEED)
+
+# The project's recipe: what differs from the paper's literal reading, and why (BUILD_NOTES,
+# "Learning to walk" and "Run E"). Without a forward-speed floor and a moving start, the agent
+# learns to stand (run A); without a share of episodes at the lowest command, the gait at
+# ω_v = 0 stays fast (run B). Run E, these settings on the paper's schedule, walks and runs.
+RECIPES = {
+    'paper': {},
+    'default': dict(forward_threshold=0.3, initial_speed=0.5, low_command_probability=0.4),
+}
+
+
+def from_recorded(config):
+  """The `RunOptions` of a recorded config: options it lacks (written before they existed)
+  take the paper's value, which is what those runs did."""
+  return RunOptions(**{name: config[name] for name in FIELDS
+                       if name in config and FIELDS[name].metadata['group'] != RUN})
+
+
+def define_flags(flag_values):
+  """One flag per `RunOptions` field, with its default and help, and --recipe."""
+  from absl import flags  # pylint: disable=g-import-not-at-top
+  recipes = ', '.join(f'{name}: {values or "the paper literal"}'
+                      for name, values in RECIPES.items())
+  flags.DEFINE_enum('recipe', 'default', list(RECIPES),
+                    f'Defaults of the run ({recipes}); a flag given overrides its recipe.',
+                    flag_values=flag_values)
+  for name, field in FIELDS.items():
+    meta = field.metadata
+    kwargs = dict(name=name, default=field.default, help=meta['help'], flag_values=flag_values)
+    if meta['choices']:
+      flags.DEFINE_enum(enum_values=list(meta['choices']), **kwargs)
+    elif field.type is tuple:
+      flags.DEFINE_list(**{**kwargs, 'default': []})
+    else:
+      define = {bool: flags.DEFINE_bool, int: flags.DEFINE_integer, float: flags.DEFINE_float,
+                Optional[float]: flags.DEFINE_float, str: flags.DEFINE_string,
+                Optional[str]: flags.DEFINE_string}[field.type]
+      define(**kwargs)
+
+
+def from_flags(flag_values):
+  """The `RunOptions` of parsed flags: the recipe's values, then every flag that was given."""
+  recipe = RECIPES[flag_values.recipe]
+  values = {}
+  for name in FIELDS:
+    flag = flag_values[name]
+    values[name] = flag.value if flag.present or name not in recipe else recipe[name]
+  return RunOptions(**values)
