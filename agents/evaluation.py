@@ -22,7 +22,7 @@ class Episode:
 
 def hip_x(env):
   """Horizontal hip position [m]."""
-  return float(signals.kinematics(env.physics)[0])
+  return float(signals.hip_x(env.physics))
 
 
 def run_episode(env, policy, until=None, recorder=None):

@@ -1,9 +1,9 @@
 """biped_suite: a dm_control composer domain for the passive biped of Koseki et al. (2023)."""
 
-from biped_suite.energy import Energies, energies
 from biped_suite.observation import (ACTION_SIZE, OBSERVATION_SIZE, STATE_NAMES, flatten,
                                      mirror_action, mirror_observation)
-from biped_suite.signals import actuator_forces, foot_contacts, h_dot, thigh_com_relative_to_hip
+from biped_suite.signals import (Energies, actuator_forces, energies, foot_contacts, h_dot,
+                                 thigh_com_relative_to_hip)
 
 __all__ = [
     'ACTION_SIZE', 'OBSERVATION_SIZE', 'STATE_NAMES', 'Energies', 'actuator_forces', 'energies',

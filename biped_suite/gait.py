@@ -180,7 +180,7 @@ def summarise(trace, skip=0.0):
   speed = mean_speed(x, time)
   if distance > 0:  # the work of the N − 1 control steps that cover the distance
     cot = cost_of_transport(trace.force[keep][1:], trace.h_dot[keep][1:], dt, distance)
-    voe = variation_of_energy(trace.energies[keep, 3], distance)
+    voe = variation_of_energy(trace.energy('total')[keep], distance)
   else:  # per metre is undefined without progress
     cot = voe = float('nan')
   return Summary(
@@ -191,5 +191,5 @@ def summarise(trace, skip=0.0):
       gait=classify(contacts),
       cost_of_transport=cot, variation_of_energy=voe,
       kinetic_potential_correlation=kinetic_potential_correlation(
-          trace.energies[keep, 0], trace.energies[keep, 1], contacts),
+          trace.energy('kinetic')[keep], trace.energy('potential')[keep], contacts),
       steps=int(len(steps(contacts))))

@@ -1,54 +1,145 @@
-"""Per-step signals of the biped read from a compiled model, for gait and energy analysis."""
+"""Every fact the suite reads about the biped's state, one named accessor each.
+
+Each accessor takes a dm_control `Physics` (a composer task's `mjcf.Physics` or a suite one)
+and reads its current state: positions and velocities are current after `physics.step()` or
+`physics.forward()`. Model elements are found by name once per compiled model (the walker's
+model-name prefix, 'passive_biped/' in the suite, may be absent, as in the bare XML) and cached.
+Per-leg values are (right, left) arrays, in the order of `LEGS`.
+"""
+
+import collections
 
 import mujoco
 import numpy as np
 
 from biped_suite import model_cache
-from biped_suite.walker import LEGS
+
+LEGS = ('r', 'l')  # the name suffix of each leg's elements; the order of every (right, left) pair
+BODY_JOINTS = ('root_x', 'root_pitch')            # the hip's horizontal slide and pitch hinge
+LEG_JOINTS = ('hip', 'thigh_slide', 'contraction')  # one of each per leg, named '{joint}_{leg}'
+
+Energies = collections.namedtuple('Energies', ['kinetic', 'potential', 'elastic', 'total'])
+
+_COUNTS = {mujoco.mjtObj.mjOBJ_BODY: 'nbody', mujoco.mjtObj.mjOBJ_JOINT: 'njnt'}
 
 
 def _find(model, objtype, name):
   """Id of the element `name`, with or without the walker's model-name prefix."""
-  for i in range(getattr(model, {mujoco.mjtObj.mjOBJ_BODY: 'nbody',
-                                 mujoco.mjtObj.mjOBJ_JOINT: 'njnt'}[objtype])):
+  for i in range(getattr(model, _COUNTS[objtype])):
     full = mujoco.mj_id2name(model, objtype, i)
     if full == name or (full or '').endswith('/' + name):
       return i
   raise ValueError(f'the model has no {objtype.name} named {name!r}: is it the passive biped?')
 
 
-class _Indices:
-  """Where the walker's feet, thighs, hip and thigh slides are in a compiled model."""
+class _Springs:
+  """The elastic elements of a compiled model: every joint spring and tendon spring."""
 
   def __init__(self, model):
-    body = mujoco.mjtObj.mjOBJ_BODY
-    joint = mujoco.mjtObj.mjOBJ_JOINT
+    one_dof = np.isin(model.jnt_type, (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))
+    joints = np.flatnonzero(one_dof & (model.jnt_stiffness > 0))
+    self.qpos_adr = model.jnt_qposadr[joints]
+    self.joint_stiffness = model.jnt_stiffness[joints].copy()
+    self.joint_reference = model.qpos_spring[self.qpos_adr].copy()
+    self.tendons = np.flatnonzero(model.tendon_stiffness > 0)
+    self.tendon_stiffness = model.tendon_stiffness[self.tendons].copy()
+    self.tendon_deadband = model.tendon_lengthspring[self.tendons].copy()  # (n, 2): lower, upper
+
+
+class _Elements:
+  """Where the walker's joints, bodies, feet and springs are in one compiled model.
+
+  `qpos_adr[joint]` and `dof_adr[joint]` are an address for a `BODY_JOINTS` name and a
+  (right, left) pair of addresses for a `LEG_JOINTS` name.
+  """
+
+  def __init__(self, model):
+    body, joint = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
+    ids = {name: _find(model, joint, name) for name in BODY_JOINTS}
+    ids.update({name: np.array([_find(model, joint, f'{name}_{leg}') for leg in LEGS])
+                for name in LEG_JOINTS})
+    self.qpos_adr = {name: model.jnt_qposadr[i] for name, i in ids.items()}
+    self.dof_adr = {name: model.jnt_dofadr[i] for name, i in ids.items()}
     self.hip = _find(model, body, 'hip')
     self.thighs = np.array([_find(model, body, f'thigh_{leg}') for leg in LEGS])
     feet = [_find(model, body, f'foot_{leg}') for leg in LEGS]
     self.foot_geoms = [np.flatnonzero(model.geom_bodyid == foot) for foot in feet]
     walker_bodies = np.flatnonzero(model.body_rootid == model.body_rootid[self.hip])
     self.walker_geoms = np.flatnonzero(np.isin(model.geom_bodyid, walker_bodies))
-    slides = [_find(model, joint, f'thigh_slide_{leg}') for leg in LEGS]
-    self.h_dof = model.jnt_dofadr[slides]
-    planar = [_find(model, joint, name) for name in ('root_x', 'root_pitch')]
-    hips = [_find(model, joint, f'hip_{leg}') for leg in LEGS]
-    joints = planar + hips + slides
-    self.kinematic_qpos = model.jnt_qposadr[joints]
-    self.kinematic_dof = model.jnt_dofadr[joints]
+    self.springs = _Springs(model)
 
 
-_indices = model_cache.per_model(_Indices)
+_elements = model_cache.per_model(_Elements)
+
+
+def _qpos(physics, joint):
+  """qpos of the `BODY_JOINTS` or `LEG_JOINTS` name `joint`: a scalar or a (right, left) copy."""
+  return physics.data.ptr.qpos[_elements(physics.model.ptr).qpos_adr[joint]]
+
+
+def _qvel(physics, joint):
+  """qvel of the `BODY_JOINTS` or `LEG_JOINTS` name `joint`: a scalar or a (right, left) copy."""
+  return physics.data.ptr.qvel[_elements(physics.model.ptr).dof_adr[joint]]
+
+
+def hip_x(physics):
+  """Horizontal hip position x [m]."""
+  return _qpos(physics, 'root_x')
+
+
+def x_dot(physics):
+  """Horizontal hip velocity ẋ [m/s]."""
+  return _qvel(physics, 'root_x')
+
+
+def theta(physics):
+  """Hip segment pitch θ [rad], positive leaning forward."""
+  return _qpos(physics, 'root_pitch')
+
+
+def theta_dot(physics):
+  """Hip segment pitch rate θ̇ [rad/s]."""
+  return _qvel(physics, 'root_pitch')
+
+
+def phi(physics):
+  """(right, left) leg angles φ to the hip segment [rad], positive with the foot forward."""
+  return _qpos(physics, 'hip')
+
+
+def phi_dot(physics):
+  """(right, left) leg angular rates φ̇ [rad/s]."""
+  return _qvel(physics, 'hip')
+
+
+def h(physics):
+  """(right, left) thigh displacements h along the leg [m], positive extending the leg."""
+  return _qpos(physics, 'thigh_slide')
+
+
+def h_dot(physics):
+  """(right, left) thigh displacement rates ḣ [m/s]."""
+  return _qvel(physics, 'thigh_slide')
+
+
+def d_dot(physics):
+  """(right, left) leg contraction rates ḋ [m/s], positive shortening."""
+  return _qvel(physics, 'contraction')
+
+
+def actuator_forces(physics):
+  """(right, left) actuator forces F_a [N] along the legs, positive extending them."""
+  return physics.data.ptr.qfrc_actuator[_elements(physics.model.ptr).dof_adr['thigh_slide']]
 
 
 def foot_contacts(physics):
   """(right, left): whether each foot touches anything that is not the walker itself."""
   model, data = physics.model.ptr, physics.data.ptr
-  indices = _indices(model)
+  elements = _elements(model)
   geoms = data.contact.geom[:data.ncon]
-  external = ~np.isin(geoms, indices.walker_geoms)  # (ncon, 2)
+  external = ~np.isin(geoms, elements.walker_geoms)  # (ncon, 2)
   touching = []
-  for foot in indices.foot_geoms:
+  for foot in elements.foot_geoms:
     on_foot = np.isin(geoms, foot)
     touching.append(bool(np.any((on_foot[:, 0] & external[:, 1]) | (on_foot[:, 1] & external[:, 0]))))
   return tuple(touching)
@@ -56,25 +147,28 @@ def foot_contacts(physics):
 
 def thigh_com_relative_to_hip(physics):
   """(2, 2) array: rows right, left; columns x, z [m] of each thigh's CoM minus the hip joint."""
-  indices = _indices(physics.model.ptr)
+  elements = _elements(physics.model.ptr)
   data = physics.data.ptr
-  return (data.xipos[indices.thighs] - data.xpos[indices.hip])[:, [0, 2]]
+  return (data.xipos[elements.thighs] - data.xpos[elements.hip])[:, [0, 2]]
 
 
-def actuator_forces(physics):
-  """(right, left) actuator force F_a [N] along the leg, positive extending it."""
-  return physics.data.ptr.qfrc_actuator[_indices(physics.model.ptr).h_dof].copy()
+def energies(physics):
+  """`Energies`: kinetic, gravitational potential, elastic and total energy [J], E_t of Eq. 2.
 
-
-def kinematics(physics):
-  """(x [m], ẋ [m/s], θ [rad], φ (right, left) [rad], h (right, left) [m], ḣ (right, left)
-  [m/s]) of the hip and legs."""
-  indices = _indices(physics.model.ptr)
-  data = physics.data.ptr
-  qpos, qvel = data.qpos[indices.kinematic_qpos], data.qvel[indices.kinematic_dof]
-  return qpos[0], qvel[0], qpos[1], qpos[2:4].copy(), qpos[4:6].copy(), qvel[4:6].copy()
-
-
-def h_dot(physics):
-  """(right, left) thigh displacement rate ḣ [m/s]."""
-  return physics.data.ptr.qvel[_indices(physics.model.ptr).h_dof].copy()
+  Potential energy is measured from z = 0; elastic energy sums every joint spring (hips,
+  wobbling mass, leg contraction) and every tendon spring (k2 coupling, and the leg-to-leg hip
+  spring when chosen).
+  """
+  model, data = physics.model.ptr, physics.data.ptr
+  springs = _elements(model).springs
+  m_qvel = np.empty(model.nv)
+  mujoco.mj_mulM(model, data, m_qvel, data.qvel)
+  kinetic = 0.5 * float(data.qvel @ m_qvel)
+  potential = -float(model.body_mass @ (data.xipos @ model.opt.gravity))
+  stretch = data.qpos[springs.qpos_adr] - springs.joint_reference
+  elastic = 0.5 * float(springs.joint_stiffness @ stretch**2)
+  length = data.ten_length[springs.tendons]
+  lower, upper = springs.tendon_deadband[:, 0], springs.tendon_deadband[:, 1]
+  tendon_stretch = np.where(length < lower, length - lower, np.maximum(length - upper, 0.0))
+  elastic += 0.5 * float(springs.tendon_stiffness @ tendon_stretch**2)
+  return Energies(kinetic, potential, elastic, kinetic + potential + elastic)

@@ -7,7 +7,7 @@ import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 
-from biped_suite import arenas, commands, curriculum, noise, rewards
+from biped_suite import arenas, commands, curriculum, noise, rewards, signals
 from biped_suite.observation import ACTION_SIZE, STATE_NAMES
 from biped_suite.walker import PassiveBiped
 
@@ -154,25 +154,21 @@ class Locomotion(composer.Task):
 
   def after_step(self, physics, random_state):
     del random_state
-    total = float(physics.data.energy.sum())  # = energy.energies(physics).total, tested.
+    total = float(physics.data.energy.sum())  # = signals.energies(physics).total, tested.
     self.last_energy_change = total - self._energy
     self._energy = total
     self._time = physics.time()
-    self._fallen = abs(physics.data.qpos[self._pitch_qpos]) > FALL_ANGLE
+    self._fallen = abs(signals.theta(physics)) > FALL_ANGLE
 
   def after_compile(self, physics, random_state):
     del random_state
     physics.model.opt.timestep = PHYSICS_TIMESTEP
-    qpos, dof = self._walker.joint_addresses(
-        physics, ['root_pitch', 'root_x', 'hip_r', 'hip_l'])
-    self._pitch_qpos = qpos[0]
-    self._x_dof, self._phi_r_dof, self._phi_l_dof = dof[1:]
 
   def get_reward(self, physics):
-    qvel = physics.data.qvel
+    phi_r_dot, phi_l_dot = signals.phi_dot(physics)
     self.last_reward_terms = rewards.reward_terms(
-        self._weights, self.omega_v, qvel[self._x_dof], self.last_energy_change,
-        qvel[self._phi_r_dof], qvel[self._phi_l_dof], self.forward_threshold)
+        self._weights, self.omega_v, signals.x_dot(physics), self.last_energy_change,
+        phi_r_dot, phi_l_dot, self.forward_threshold)
     return rewards.support_scale(self.omega_v, self.normalise) * sum(
         self.last_reward_terms.values())
 

@@ -4,7 +4,11 @@ import dataclasses
 
 import numpy as np
 
-from biped_suite import energy, signals
+from biped_suite import signals
+
+# Trace fields whose dtype is given, not left to numpy to infer from the recorded values.
+_DTYPES = {'contacts': bool}
+
 
 @dataclasses.dataclass
 class Trace:
@@ -17,7 +21,7 @@ class Trace:
     phi, h, h_dot: (N, 2) leg angles, thigh displacements and their rates.
     contacts: (N, 2) bool, foot on the ground.
     force: (N, 2) actuator forces F_a along the legs.
-    energies: (N, 4) kinetic, potential, elastic, total.
+    energies: (N, 4) the `signals.Energies` fields: kinetic, potential, elastic, total.
     thigh_com: (N, 2, 2) thigh CoM (x, z) relative to the hip joint, per leg.
   """
   time: np.ndarray
@@ -36,22 +40,32 @@ class Trace:
   def __len__(self):
     return len(self.time)
 
+  def energy(self, name):
+    """(N,) energy [J] of the `signals.Energies` field `name` ('kinetic', ..., 'total')."""
+    return self.energies[:, signals.Energies._fields.index(name)]
+
 
 class Recorder:
   """Appends the physics' signals once per control step; `trace()` stacks them."""
 
   def __init__(self):
-    self._rows = []
+    self._samples = []  # one dict per control step: Trace field name -> value
 
   def record(self, physics, omega_v):
-    self._rows.append((
-        physics.time(), omega_v, *signals.kinematics(physics),
-        signals.foot_contacts(physics), signals.actuator_forces(physics),
-        tuple(energy.energies(physics)), signals.thigh_com_relative_to_hip(physics)))
+    """Appends `physics`' current signals and `omega_v`, the command the step's action was
+    chosen under."""
+    self._samples.append(dict(
+        time=physics.time(), omega_v=omega_v, x=signals.hip_x(physics),
+        x_dot=signals.x_dot(physics), theta=signals.theta(physics), phi=signals.phi(physics),
+        h=signals.h(physics), h_dot=signals.h_dot(physics),
+        contacts=signals.foot_contacts(physics), force=signals.actuator_forces(physics),
+        energies=signals.energies(physics),
+        thigh_com=signals.thigh_com_relative_to_hip(physics)))
 
   def trace(self):
-    if not self._rows:
+    """The `Trace` of every sample recorded so far."""
+    if not self._samples:
       raise ValueError('nothing recorded')
-    columns = [np.array(c) for c in zip(*self._rows)]
-    columns[8] = columns[8].astype(bool)
-    return Trace(*columns)
+    return Trace(**{name: np.array([sample[name] for sample in self._samples],
+                                   dtype=_DTYPES.get(name))
+                    for name in self._samples[0]})

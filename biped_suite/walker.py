@@ -10,6 +10,8 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
+from biped_suite import signals
+
 
 def _xml_path(filename):
   """`xml/filename`: inside the installed package, or beside it in a source checkout."""
@@ -28,7 +30,6 @@ FOOT_RADIUS = LEG_LENGTH / 3  # r, radius of the arc-shaped foot [m].
 FOOT_SPHERE_RADIUS = 0.012    # radius of each of the 20 spheres that make the arc [m].
 ACTUATOR_FORCE = 600.0    # F, the largest force of each linear actuator [N].
 TOTAL_MASS = 40.0         # m_hip + 2·(m_thigh + m_tibia + m_foot) [kg].
-LEGS = ('r', 'l')
 HIP_SPRINGS = ('leg_to_hip', 'leg_to_leg')
 
 def standing_height(phi):
@@ -89,12 +90,6 @@ class PassiveBiped(composer.Entity):
   def joint(self, name):
     return self._mjcf_root.find('joint', name)
 
-  def joint_addresses(self, physics, names):
-    """(qpos addresses, qvel addresses) of the joints `names` in the compiled model."""
-    joints = [self.joint(name) for name in names]
-    bound = physics.bind(joints)
-    return np.asarray(bound.qposadr), np.asarray(bound.dofadr)
-
   def set_pose(self, physics, phi_split, speed):
     """Puts the walker in its initial state.
 
@@ -118,84 +113,80 @@ class PassiveBiped(composer.Entity):
     physics.bind(self.actuators).ctrl = action
 
 
+def _observable(read, leg=None):
+  """An observable of shape (1,): the scalar `read(physics)`, or with `leg` ('r' or 'l') that
+  leg's entry of the (right, left) pair `read(physics)`."""
+  if leg is None:
+    return observable.Generic(lambda physics: np.atleast_1d(read(physics)))
+  i = signals.LEGS.index(leg)
+  return observable.Generic(lambda physics: read(physics)[i:i + 1])
+
+
 class PassiveBipedObservables(composer.Observables):
-  """The walker's part of s_t: one observable per state variable, each of shape (1,)."""
-
-  def _reader(self, joint_name, field):
-    """An observable of one joint's `field` ('qpos' or 'qvel'), shape (1,)."""
-    cache = [None, None, 0]  # MjData, its `field` array, the joint's address in it
-
-    def read(physics):
-      data = physics.data.ptr
-      if cache[0] is not data:  # a new physics: look the address up once
-        qposadr, dofadr = self._entity.joint_addresses(physics, [joint_name])
-        address = (qposadr if field == 'qpos' else dofadr)[0]
-        cache[:] = [data, getattr(data, field), address]
-      i = cache[2]
-      return cache[1][i:i + 1].copy()
-    return observable.Generic(read)
+  """The walker's part of s_t: one observable per state variable, each of shape (1,), read
+  through `biped_suite.signals`."""
 
   @composer.observable
   def x_dot(self):
     """Horizontal hip velocity [m/s]."""
-    return self._reader('root_x', 'qvel')
+    return _observable(signals.x_dot)
 
   @composer.observable
   def theta(self):
     """Hip segment pitch [rad], positive leaning forward."""
-    return self._reader('root_pitch', 'qpos')
+    return _observable(signals.theta)
 
   @composer.observable
   def theta_dot(self):
     """Hip segment pitch rate [rad/s]."""
-    return self._reader('root_pitch', 'qvel')
+    return _observable(signals.theta_dot)
 
   @composer.observable
   def h_r(self):
     """Right thigh displacement along the leg [m], positive extending the leg."""
-    return self._reader('thigh_slide_r', 'qpos')
+    return _observable(signals.h, 'r')
 
   @composer.observable
   def h_r_dot(self):
     """Right thigh displacement rate [m/s]."""
-    return self._reader('thigh_slide_r', 'qvel')
+    return _observable(signals.h_dot, 'r')
 
   @composer.observable
   def h_l(self):
     """Left thigh displacement along the leg [m], positive extending the leg."""
-    return self._reader('thigh_slide_l', 'qpos')
+    return _observable(signals.h, 'l')
 
   @composer.observable
   def h_l_dot(self):
     """Left thigh displacement rate [m/s]."""
-    return self._reader('thigh_slide_l', 'qvel')
+    return _observable(signals.h_dot, 'l')
 
   @composer.observable
   def phi_r(self):
     """Right leg angle to the hip segment [rad], positive with the foot forward."""
-    return self._reader('hip_r', 'qpos')
+    return _observable(signals.phi, 'r')
 
   @composer.observable
   def phi_r_dot(self):
     """Right leg angular rate [rad/s]."""
-    return self._reader('hip_r', 'qvel')
+    return _observable(signals.phi_dot, 'r')
 
   @composer.observable
   def phi_l(self):
     """Left leg angle to the hip segment [rad], positive with the foot forward."""
-    return self._reader('hip_l', 'qpos')
+    return _observable(signals.phi, 'l')
 
   @composer.observable
   def phi_l_dot(self):
     """Left leg angular rate [rad/s]."""
-    return self._reader('hip_l', 'qvel')
+    return _observable(signals.phi_dot, 'l')
 
   @composer.observable
   def d_r_dot(self):
     """Right leg contraction rate [m/s], positive shortening."""
-    return self._reader('contraction_r', 'qvel')
+    return _observable(signals.d_dot, 'r')
 
   @composer.observable
   def d_l_dot(self):
     """Left leg contraction rate [m/s], positive shortening."""
-    return self._reader('contraction_l', 'qvel')
+    return _observable(signals.d_dot, 'l')
