@@ -49,15 +49,15 @@ class _Springs:
 class _Elements:
   """Where the walker's joints, bodies, feet and springs are in one compiled model.
 
-  `qpos_adr[joint]` and `dof_adr[joint]` are an address for a `BODY_JOINTS` name and a
-  (right, left) pair of addresses for a `LEG_JOINTS` name.
+  `qpos_adr[joint]` and `dof_adr[joint]` are an address for a joint's name ('root_x',
+  'hip_r', ...) and a (right, left) pair of addresses for a `LEG_JOINTS` name ('hip', ...).
   """
 
   def __init__(self, model):
     body, joint = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
-    ids = {name: _find(model, joint, name) for name in BODY_JOINTS}
-    ids.update({name: np.array([_find(model, joint, f'{name}_{leg}') for leg in LEGS])
-                for name in LEG_JOINTS})
+    names = BODY_JOINTS + tuple(f'{name}_{leg}' for name in LEG_JOINTS for leg in LEGS)
+    ids = {name: _find(model, joint, name) for name in names}
+    ids.update({name: np.array([ids[f'{name}_{leg}'] for leg in LEGS]) for name in LEG_JOINTS})
     self.qpos_adr = {name: model.jnt_qposadr[i] for name, i in ids.items()}
     self.dof_adr = {name: model.jnt_dofadr[i] for name, i in ids.items()}
     self.hip = _find(model, body, 'hip')
@@ -73,13 +73,33 @@ _elements = model_cache.per_model(_Elements)
 
 
 def _qpos(physics, joint):
-  """qpos of the `BODY_JOINTS` or `LEG_JOINTS` name `joint`: a scalar or a (right, left) copy."""
+  """qpos of the joint `joint`: a scalar, or a (right, left) copy for a `LEG_JOINTS` name."""
   return physics.data.ptr.qpos[_elements(physics.model.ptr).qpos_adr[joint]]
 
 
 def _qvel(physics, joint):
-  """qvel of the `BODY_JOINTS` or `LEG_JOINTS` name `joint`: a scalar or a (right, left) copy."""
+  """qvel of the joint `joint`: a scalar, or a (right, left) copy for a `LEG_JOINTS` name."""
   return physics.data.ptr.qvel[_elements(physics.model.ptr).dof_adr[joint]]
+
+
+def joint_reader(field, joint):
+  """`read(physics)`: a (1,) copy of the MjData `field` ('qpos' or 'qvel') of the joint named
+  `joint` ('root_x', 'hip_r', ...), for an observable.
+
+  Composer reads the 13 observables of s_t every control step, so a reader keeps the MjData
+  array and the joint's address while it is handed the same physics (0.5 µs a read, not 1–1.4).
+  """
+  addresses = {'qpos': 'qpos_adr', 'qvel': 'dof_adr'}[field]
+  cache = [None, None, 0]  # MjData, its `field` array, the joint's address in it
+
+  def read(physics):
+    data = physics.data.ptr
+    if cache[0] is not data:
+      address = getattr(_elements(physics.model.ptr), addresses)[joint]
+      cache[:] = [data, getattr(data, field), address]
+    i = cache[2]
+    return cache[1][i:i + 1].copy()
+  return read
 
 
 def hip_x(physics):

@@ -113,13 +113,9 @@ class PassiveBiped(composer.Entity):
     physics.bind(self.actuators).ctrl = action
 
 
-def _observable(read, leg=None):
-  """An observable of shape (1,): the scalar `read(physics)`, or with `leg` ('r' or 'l') that
-  leg's entry of the (right, left) pair `read(physics)`."""
-  if leg is None:
-    return observable.Generic(lambda physics: np.atleast_1d(read(physics)))
-  i = signals.LEGS.index(leg)
-  return observable.Generic(lambda physics: read(physics)[i:i + 1])
+def _joint_observable(field, joint):
+  """An observable of shape (1,): the MjData `field` ('qpos' or 'qvel') of the joint `joint`."""
+  return observable.Generic(signals.joint_reader(field, joint))
 
 
 class PassiveBipedObservables(composer.Observables):
@@ -129,64 +125,64 @@ class PassiveBipedObservables(composer.Observables):
   @composer.observable
   def x_dot(self):
     """Horizontal hip velocity [m/s]."""
-    return _observable(signals.x_dot)
+    return _joint_observable('qvel', 'root_x')
 
   @composer.observable
   def theta(self):
     """Hip segment pitch [rad], positive leaning forward."""
-    return _observable(signals.theta)
+    return _joint_observable('qpos', 'root_pitch')
 
   @composer.observable
   def theta_dot(self):
     """Hip segment pitch rate [rad/s]."""
-    return _observable(signals.theta_dot)
+    return _joint_observable('qvel', 'root_pitch')
 
   @composer.observable
   def h_r(self):
     """Right thigh displacement along the leg [m], positive extending the leg."""
-    return _observable(signals.h, 'r')
+    return _joint_observable('qpos', 'thigh_slide_r')
 
   @composer.observable
   def h_r_dot(self):
     """Right thigh displacement rate [m/s]."""
-    return _observable(signals.h_dot, 'r')
+    return _joint_observable('qvel', 'thigh_slide_r')
 
   @composer.observable
   def h_l(self):
     """Left thigh displacement along the leg [m], positive extending the leg."""
-    return _observable(signals.h, 'l')
+    return _joint_observable('qpos', 'thigh_slide_l')
 
   @composer.observable
   def h_l_dot(self):
     """Left thigh displacement rate [m/s]."""
-    return _observable(signals.h_dot, 'l')
+    return _joint_observable('qvel', 'thigh_slide_l')
 
   @composer.observable
   def phi_r(self):
     """Right leg angle to the hip segment [rad], positive with the foot forward."""
-    return _observable(signals.phi, 'r')
+    return _joint_observable('qpos', 'hip_r')
 
   @composer.observable
   def phi_r_dot(self):
     """Right leg angular rate [rad/s]."""
-    return _observable(signals.phi_dot, 'r')
+    return _joint_observable('qvel', 'hip_r')
 
   @composer.observable
   def phi_l(self):
     """Left leg angle to the hip segment [rad], positive with the foot forward."""
-    return _observable(signals.phi, 'l')
+    return _joint_observable('qpos', 'hip_l')
 
   @composer.observable
   def phi_l_dot(self):
     """Left leg angular rate [rad/s]."""
-    return _observable(signals.phi_dot, 'l')
+    return _joint_observable('qvel', 'hip_l')
 
   @composer.observable
   def d_r_dot(self):
     """Right leg contraction rate [m/s], positive shortening."""
-    return _observable(signals.d_dot, 'r')
+    return _joint_observable('qvel', 'contraction_r')
 
   @composer.observable
   def d_l_dot(self):
     """Left leg contraction rate [m/s], positive shortening."""
-    return _observable(signals.d_dot, 'l')
+    return _joint_observable('qvel', 'contraction_l')
