@@ -3,8 +3,9 @@
 Each accessor takes a dm_control `Physics` (a composer task's `mjcf.Physics` or a suite one)
 and reads its current state: positions and velocities are current after `physics.step()` or
 `physics.forward()`. Model elements are found by name once per compiled model (the walker's
-model-name prefix, 'passive_biped/' in the suite, may be absent, as in the bare XML) and cached.
-Per-leg values are (right, left) arrays, in the order of `LEGS`.
+model-name prefix, 'passive_biped/' in the suite, may be absent, as in the bare XML) and kept
+in one table, `_Elements`; the walker's observables read it through `joint_reader`. Per-leg
+values are (right, left) arrays, in the order of `LEGS`.
 """
 
 import collections
@@ -72,14 +73,19 @@ class _Elements:
 _elements = model_cache.per_model(_Elements)
 
 
-def _qpos(physics, joint):
-  """qpos of the joint `joint`: a scalar, or a (right, left) copy for a `LEG_JOINTS` name."""
-  return physics.data.ptr.qpos[_elements(physics.model.ptr).qpos_adr[joint]]
+_ADDRESS_TABLES = {'qpos': 'qpos_adr', 'qvel': 'dof_adr'}  # MjData field -> `_Elements` table
 
 
-def _qvel(physics, joint):
-  """qvel of the joint `joint`: a scalar, or a (right, left) copy for a `LEG_JOINTS` name."""
-  return physics.data.ptr.qvel[_elements(physics.model.ptr).dof_adr[joint]]
+def _address(physics, field, joint):
+  """The address, or (right, left) addresses for a `LEG_JOINTS` name, of the joint `joint` in
+  the MjData array `field` ('qpos' or 'qvel')."""
+  return getattr(_elements(physics.model.ptr), _ADDRESS_TABLES[field])[joint]
+
+
+def _joint(physics, field, joint):
+  """MjData `field` ('qpos' or 'qvel') of the joint `joint`: a scalar, or a (right, left) copy
+  for a `LEG_JOINTS` name."""
+  return getattr(physics.data.ptr, field)[_address(physics, field, joint)]
 
 
 def joint_reader(field, joint):
@@ -89,14 +95,12 @@ def joint_reader(field, joint):
   Composer reads the 13 observables of s_t every control step, so a reader keeps the MjData
   array and the joint's address while it is handed the same physics (0.5 µs a read, not 1–1.4).
   """
-  addresses = {'qpos': 'qpos_adr', 'qvel': 'dof_adr'}[field]
   cache = [None, None, 0]  # MjData, its `field` array, the joint's address in it
 
   def read(physics):
     data = physics.data.ptr
     if cache[0] is not data:
-      address = getattr(_elements(physics.model.ptr), addresses)[joint]
-      cache[:] = [data, getattr(data, field), address]
+      cache[:] = [data, getattr(data, field), _address(physics, field, joint)]
     i = cache[2]
     return cache[1][i:i + 1].copy()
   return read
@@ -104,47 +108,37 @@ def joint_reader(field, joint):
 
 def hip_x(physics):
   """Horizontal hip position x [m]."""
-  return _qpos(physics, 'root_x')
+  return _joint(physics, 'qpos', 'root_x')
 
 
 def x_dot(physics):
   """Horizontal hip velocity ẋ [m/s]."""
-  return _qvel(physics, 'root_x')
+  return _joint(physics, 'qvel', 'root_x')
 
 
 def theta(physics):
   """Hip segment pitch θ [rad], positive leaning forward."""
-  return _qpos(physics, 'root_pitch')
-
-
-def theta_dot(physics):
-  """Hip segment pitch rate θ̇ [rad/s]."""
-  return _qvel(physics, 'root_pitch')
+  return _joint(physics, 'qpos', 'root_pitch')
 
 
 def phi(physics):
   """(right, left) leg angles φ to the hip segment [rad], positive with the foot forward."""
-  return _qpos(physics, 'hip')
+  return _joint(physics, 'qpos', 'hip')
 
 
 def phi_dot(physics):
   """(right, left) leg angular rates φ̇ [rad/s]."""
-  return _qvel(physics, 'hip')
+  return _joint(physics, 'qvel', 'hip')
 
 
 def h(physics):
   """(right, left) thigh displacements h along the leg [m], positive extending the leg."""
-  return _qpos(physics, 'thigh_slide')
+  return _joint(physics, 'qpos', 'thigh_slide')
 
 
 def h_dot(physics):
   """(right, left) thigh displacement rates ḣ [m/s]."""
-  return _qvel(physics, 'thigh_slide')
-
-
-def d_dot(physics):
-  """(right, left) leg contraction rates ḋ [m/s], positive shortening."""
-  return _qvel(physics, 'contraction')
+  return _joint(physics, 'qvel', 'thigh_slide')
 
 
 def actuator_forces(physics):
@@ -161,7 +155,8 @@ def foot_contacts(physics):
   touching = []
   for foot in elements.foot_geoms:
     on_foot = np.isin(geoms, foot)
-    touching.append(bool(np.any((on_foot[:, 0] & external[:, 1]) | (on_foot[:, 1] & external[:, 0]))))
+    touching.append(bool(np.any((on_foot[:, 0] & external[:, 1])
+                                | (on_foot[:, 1] & external[:, 0]))))
   return tuple(touching)
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import biped_suite
-from biped_suite import curriculum, suite, tasks
+from biped_suite import curriculum, signals, suite, tasks, trace
 
 PREFIX = 'passive_biped/'
 
@@ -344,3 +344,40 @@ def test_training_on_random_steps_draws_a_height_per_episode_from_the_seed():
   env = suite.load('passive_biped', 'stepped_terrain', task_kwargs={'step_height': 0.004})
   with pytest.raises(ValueError, match=r'step_height must be in \[0, 0.004\]'):
     env.task.arena.set_step_height(env.physics, 0.005)
+
+
+def test_signals_read_the_named_joints_right_leg_first(env):
+  physics = env.physics
+  env.step(np.array([0.5, -0.3]))
+  qpos, qvel = physics.named.data.qpos, physics.named.data.qvel
+
+  def legs(values, joint):
+    return np.concatenate([values[PREFIX + f'{joint}_{leg}'] for leg in 'rl'])
+  assert signals.hip_x(physics) == qpos[PREFIX + 'root_x']
+  assert signals.x_dot(physics) == qvel[PREFIX + 'root_x']
+  assert signals.theta(physics) == qpos[PREFIX + 'root_pitch']
+  np.testing.assert_array_equal(signals.phi(physics), legs(qpos, 'hip'))
+  np.testing.assert_array_equal(signals.phi_dot(physics), legs(qvel, 'hip'))
+  np.testing.assert_array_equal(signals.h(physics), legs(qpos, 'thigh_slide'))
+  np.testing.assert_array_equal(signals.h_dot(physics), legs(qvel, 'thigh_slide'))
+  np.testing.assert_array_equal(signals.actuator_forces(physics),
+                                legs(physics.named.data.qfrc_actuator, 'thigh_slide'))
+
+
+def test_the_recorder_stacks_each_named_signal(env):
+  with pytest.raises(ValueError, match='nothing recorded'):
+    trace.Recorder().trace()
+  recorder = trace.Recorder()
+  for omega_v in (0.0, 0.5, 1.0):
+    env.step(np.array([0.5, -0.3]))
+    recorder.record(env.physics, omega_v)
+  recorded = recorder.trace()
+  assert len(recorded) == 3 and recorded.omega_v.tolist() == [0.0, 0.5, 1.0]
+  assert recorded.contacts.dtype == bool and recorded.contacts.shape == (3, 2)
+  assert recorded.phi.shape == recorded.force.shape == (3, 2)
+  assert recorded.thigh_com.shape == (3, 2, 2)
+  assert recorded.time[-1] == env.physics.time()
+  np.testing.assert_array_equal(recorded.phi[-1], signals.phi(env.physics))
+  last = biped_suite.energies(env.physics)
+  for name in biped_suite.Energies._fields:
+    assert recorded.energy(name)[-1] == getattr(last, name)
