@@ -5,8 +5,8 @@ the trainer can step the environment and draw the next batch while an update is 
 SAC's simultaneous update (Haarnoja et al., 2018, Alg. 1) takes the critics' and the actor's
 gradients at the same parameters, so they are independent. With an `ActorWorker`, `prepare`
 hands the batch and its noise to the worker (`stage`, possibly while the job before runs) and
-`start` starts it there: the worker computes the TD target (`SAC.td_target`) and then the
-actor's gradients (`SAC.actor_gradients`), on one copy of the parameters and gradients in
+`start` starts it there: the worker computes the TD target (`sac.td_target`) and then the
+actor's gradients (`sac.actor_gradients`), on one copy of the parameters and gradients in
 shared memory. `finish` computes the critics' gradients from the target as soon as it is in.
 If the worker has not begun the target when `finish` asks for it (a caller with nothing to do
 in between), the caller computes it and the worker goes straight to the actor: a job's `claim`
@@ -26,6 +26,7 @@ import torch
 import torch.multiprocessing
 
 from agents import malloc
+from agents import sac
 from agents.sac import SAC
 
 SPIN_S = 2e-3          # how long a waiting side spins before it blocks, s
@@ -89,9 +90,9 @@ class Updates:
         meanwhile()
       return agent.step(*gradients)
     try:
-      target = worker.target(lambda: agent.td_target(reward, next_obs, discount, next_noise,
-                                                     alpha))
-      critic_loss, q = agent.critic_gradients(obs, action, target)
+      target = worker.target(lambda: sac.td_target(agent, reward, next_obs, discount,
+                                                   next_noise, alpha))
+      critic_loss, q = sac.critic_gradients(agent, obs, action, target)
       if meanwhile is not None:
         meanwhile()
     except BaseException:
@@ -124,15 +125,7 @@ class ActorWorker:
     agent.params.data.share_memory_()  # in place: the networks' views follow
     agent.params.grad.share_memory_()
     agent.target_params.data.share_memory_()
-    batch, obs_size, action_size = agent.config.batch_size, agent.obs_size, agent.action_size
-    # A job's inputs are the columns of one tensor, written by one `cat` (one copy, not six).
-    # Two slots: the next job is staged in one while the worker reads the other.
-    self._widths = _widths(obs_size, action_size)
-    self._jobs = torch.zeros(2, batch, sum(self._widths)).share_memory_()
-    self._buffers = {name: torch.zeros(shape).share_memory_() for name, shape in (
-        ('target', (batch,)), ('actor_loss', (1,)), ('log_prob', (batch,)))}
-    self._inputs = torch.zeros(4, dtype=torch.float64).share_memory_()  # rows, α, ω_s, slot
-    self._inputs_view = self._inputs.numpy()
+    self._shared = _SharedJobs(agent.config.batch_size, agent.obs_size, agent.action_size)
     self._status = torch.zeros(1, dtype=torch.int64).share_memory_()
     context = torch.multiprocessing.get_context('spawn')
     # `go` starts a job; `claim` is the right to compute its target; `done` is released when
@@ -141,9 +134,8 @@ class ActorWorker:
     self._errors, child = context.Pipe(duplex=False)
     self._process = context.Process(target=_serve, daemon=True, args=(
         self._go, self._claim, self._done, child, agent.params.data, agent.params.grad,
-        agent.target_params.data, self._jobs, self._buffers,
-        self._inputs, self._status, obs_size, action_size, agent.config, agent.mirror,
-        torch.get_num_threads(), os.getpid()))
+        agent.target_params.data, self._shared, self._status, agent.obs_size,
+        agent.action_size, agent.config, agent.mirror, torch.get_num_threads(), os.getpid()))
     self._process.start()
     child.close()
     self._rows = 0         # of the job in flight; 0 when none
@@ -160,17 +152,9 @@ class ActorWorker:
       raise RuntimeError(self._failure)
     if self._staged:
       raise RuntimeError('stage() twice without start()')
-    rows, capacity = len(obs), self._jobs.shape[1]
-    given = dict(obs=obs, noise=noise, reward=reward[:, None], next_obs=next_obs,
-                 discount=discount[:, None], next_noise=next_noise)
-    inputs = [given[name] for name in _FIELDS]
-    shapes = [tuple(value.shape) for value in inputs]
-    if (not 0 < rows <= capacity
-        or shapes != [(rows, width) for width in self._widths]):
-      raise ValueError(f'inputs of shapes {shapes} ({", ".join(_FIELDS)}) for a worker of '
-                       f'batch {capacity}')
-    torch.cat(inputs, dim=1, out=self._jobs[self._slot, :rows])
-    self._staged = rows
+    self._staged = self._shared.write(self._slot, obs=obs, noise=noise, reward=reward,
+                                      next_obs=next_obs, discount=discount,
+                                      next_noise=next_noise)
 
   def start(self, alpha, symmetry_loss_weight):
     """Starts the staged job: `td_target(reward, next_obs, discount, next_noise, alpha)`, then
@@ -181,7 +165,7 @@ class ActorWorker:
       raise RuntimeError('start() while a job is in flight')
     if not self._staged:
       raise RuntimeError('start() without stage()')
-    self._inputs_view[:] = self._staged, alpha, symmetry_loss_weight, self._slot
+    self._shared.inputs.numpy()[:] = self._staged, alpha, symmetry_loss_weight, self._slot
     self._rows, self._staged, self._slot = self._staged, 0, 1 - self._slot
     self._claim.release()
     self._go.release()
@@ -197,7 +181,7 @@ class ActorWorker:
         self._target = compute_here()
       else:
         self._take()
-        self._target = self._buffers['target'][:self._rows].clone()
+        self._target = self._shared.outputs['target'][:self._rows].clone()
     return self._target
 
   def result(self):
@@ -206,7 +190,8 @@ class ActorWorker:
       raise RuntimeError('result() before target()')
     self._take()
     rows, self._rows, self._target, self._target_here = self._rows, 0, None, False
-    return self._buffers['actor_loss'][0].clone(), self._buffers['log_prob'][:rows].clone()
+    outputs = self._shared.outputs
+    return outputs['actor_loss'][0].clone(), outputs['log_prob'][:rows].clone()
 
   def abandon(self):
     """Waits out the job in flight, if any, and drops it: for a caller whose own part failed."""
@@ -222,7 +207,7 @@ class ActorWorker:
   def close(self):
     """Ends the process (a job in flight is dropped)."""
     if self._process.is_alive():
-      self._inputs[0] = 0  # zero rows: stop
+      self._shared.inputs[0] = 0  # zero rows: stop
       self._go.release()
       self._process.join(timeout=10)
     if self._process.is_alive():
@@ -244,12 +229,41 @@ class ActorWorker:
       raise RuntimeError(self._failure)
 
 
-_FIELDS = ('obs', 'noise', 'reward', 'next_obs', 'discount', 'next_noise')  # a job's columns
+class _SharedJobs:
+  """The shared memory of a worker's jobs, and its layout.
 
+  A job's inputs are the columns of one tensor, written by one `cat` (one copy, not six). There
+  are two slots: the next job is staged in one while the worker reads the other. `inputs` holds
+  the job's rows, α, ω_s and slot; `outputs` the worker's results.
+  """
 
-def _widths(obs_size, action_size):
-  """Columns of each of _FIELDS."""
-  return obs_size, action_size, 1, obs_size, 1, action_size
+  FIELDS = ('obs', 'noise', 'reward', 'next_obs', 'discount', 'next_noise')  # the columns
+
+  def __init__(self, batch, obs_size, action_size):
+    self.widths = obs_size, action_size, 1, obs_size, 1, action_size  # of each of FIELDS
+    self.jobs = torch.zeros(2, batch, sum(self.widths)).share_memory_()
+    self.outputs = {name: torch.zeros(shape).share_memory_() for name, shape in (
+        ('target', (batch,)), ('actor_loss', (1,)), ('log_prob', (batch,)))}
+    self.inputs = torch.zeros(4, dtype=torch.float64).share_memory_()  # rows, α, ω_s, slot
+
+  def write(self, slot, **given):
+    """Copies one job's `FIELDS` (reward and discount (rows,), the others (rows, width)) into
+    `slot`; returns its rows."""
+    given = dict(given, reward=given['reward'][:, None], discount=given['discount'][:, None])
+    inputs = [given[name] for name in self.FIELDS]
+    rows, capacity = len(inputs[0]), self.jobs.shape[1]
+    shapes = [tuple(value.shape) for value in inputs]
+    if not 0 < rows <= capacity or shapes != [(rows, width) for width in self.widths]:
+      raise ValueError(f'inputs of shapes {shapes} ({", ".join(self.FIELDS)}) for a worker '
+                       f'of batch {capacity}')
+    torch.cat(inputs, dim=1, out=self.jobs[slot, :rows])
+    return rows
+
+  def read(self, slot, rows):
+    """{field: (rows, width) view} of the job in `slot`, and the `outputs`' first rows."""
+    part = {name: value[:rows] for name, value in self.outputs.items()}
+    part.update(zip(self.FIELDS, self.jobs[slot, :rows].split(self.widths, dim=1)))
+    return part
 
 
 def _wait(semaphore, alive, died_message):
@@ -264,8 +278,8 @@ def _wait(semaphore, alive, died_message):
     os.sched_yield()  # lets a process that shares this core (a collector) run
 
 
-def _serve(go, claim, done, errors, data, grad, target_data, jobs, buffers, inputs, status,
-           obs_size, action_size, config, mirror, threads, parent):
+def _serve(go, claim, done, errors, data, grad, target_data, shared, status, obs_size,
+           action_size, config, mirror, threads, parent):
   """The worker process: one job per release of `go`, until a job of zero rows. A failure is
   reported by `status`, then `done`, then its traceback on `errors` (which may block)."""
   torch.set_num_threads(threads)  # as the trainer's, for the same matrix products
@@ -280,29 +294,27 @@ def _serve(go, claim, done, errors, data, grad, target_data, jobs, buffers, inpu
     errors.send(traceback.format_exc())
     return
   done.release()  # ready
-  widths = _widths(obs_size, action_size)
   while True:
     try:
       _wait(go, lambda: os.getppid() == parent, 'the trainer died')
     except RuntimeError:
       return
-    rows, alpha, symmetry_loss_weight, slot = inputs.tolist()
+    rows, alpha, symmetry_loss_weight, slot = shared.inputs.tolist()
     rows = int(rows)
     if not rows:
       return
-    part = {name: value[:rows] for name, value in buffers.items()}
-    part.update(zip(_FIELDS, jobs[int(slot), :rows].split(widths, dim=1)))
+    part = shared.read(int(slot), rows)
     releases = 2 if claim.acquire(False) else 1  # the target is this side's when claimed
     released = 0
     try:
       if releases == 2:
-        part['target'][:] = agent.td_target(part['reward'][:, 0], part['next_obs'],
-                                            part['discount'][:, 0], part['next_noise'], alpha)
+        part['target'][:] = sac.td_target(agent, part['reward'][:, 0], part['next_obs'],
+                                          part['discount'][:, 0], part['next_noise'], alpha)
         done.release()
         released += 1
-      loss, log_prob = agent.actor_gradients(part['obs'], part['noise'], alpha,
-                                             symmetry_loss_weight)
-      buffers['actor_loss'][0] = loss
+      loss, log_prob = sac.actor_gradients(agent, part['obs'], part['noise'], alpha,
+                                           symmetry_loss_weight)
+      part['actor_loss'][0] = loss
       part['log_prob'][:] = log_prob
     except Exception:  # pylint: disable=broad-except
       status[0] = _FAILED

@@ -8,7 +8,7 @@ The symmetry term of Eq. 7 is here too: as a reward (`f_sym`) or as an actor los
 Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser bookkeeping) costs
 twice the arithmetic. So `update` writes the backward pass out by hand (it is a few matrix
 products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam (torch's
-fused kernel) and the Polyak average on it in a few calls. `tests/test_sac.py` checks each
+fused kernel) and the Polyak average on it in a few calls (`agents.flat`). `tests/test_sac.py` checks each
 gradient against autograd on the same batch and noise. An update has three parts: the TD target,
 the critics' gradients from it, and the actor's; `agents.actor_worker.Updates` runs the first
 and last in a second process while the caller steps the environment and readies the next batch.
@@ -16,10 +16,11 @@ and last in a second process while the caller steps the environment and readies 
 
 import dataclasses
 import math
-import numbers
 
 import torch
 from torch import nn
+
+from agents.flat import Adam, FlatParameters
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 HALF_LOG_TWO_PI = 0.5 * math.log(2 * math.pi)
@@ -158,76 +159,6 @@ def f_sym_of(actions, mirror_action_index):
   return -((action - mirrored[:, mirror_action_index])**2).sum(-1)
 
 
-class FlatParameters:
-  """Re-homes the parameters of `modules` into one flat tensor, with a flat gradient beside it.
-
-  Each parameter becomes a view of `data`; `grads` are the matching views of `grad`.
-  """
-
-  def __init__(self, *modules):
-    self._params = [p for m in modules for p in m.parameters()]
-    data = torch.cat([p.detach().reshape(-1) for p in self._params])
-    self.adopt(data, torch.zeros_like(data))
-
-  def adopt(self, data, grad):
-    """Makes the parameters views of `data` (taking its values) and the gradients views of
-    `grad`: flat tensors of the same size, e.g. another process's, in shared memory."""
-    if data.shape != grad.shape or len(data) != sum(p.numel() for p in self._params):
-      raise ValueError(f'{len(data)} values for {sum(p.numel() for p in self._params)} parameters')
-    self.data, self.grad, self.grads = data, grad, []
-    offset = 0
-    for p in self._params:
-      n = p.numel()
-      p.data = data[offset:offset + n].view_as(p)
-      self.grads.append(grad[offset:offset + n].view_as(p))
-      offset += n
-
-
-class Adam:
-  """Adam (Kingma & Ba, 2015) on one flat tensor, with torch's fused CPU kernel (the arithmetic
-  of torch.optim.Adam(fused=True)); consecutive sections may have their own learning rates."""
-
-  def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8):
-    """Args: `params`, a flat tensor updated in place; `lr`, a float, or a list of
-    (size, learning rate) for consecutive sections that cover `params`."""
-    sections = [(params.numel(), lr)] if isinstance(lr, numbers.Real) else lr
-    if sum(size for size, _ in sections) != params.numel():
-      raise ValueError(f'learning-rate sections {sections} do not cover {params.numel()} values')
-    self.params, self.betas, self.eps = params, betas, eps
-    self.exp_avg = torch.zeros_like(params)
-    self.exp_avg_sq = torch.zeros_like(params)
-    self._step = torch.zeros(())  # the kernel reads the step count from a tensor
-    self._groups = {}  # learning rate -> slices of the flat tensors: one kernel call each
-    start = 0
-    for size, rate in sections:
-      self._groups.setdefault(float(rate), []).append(slice(start, start + size))
-      start += size
-
-  @property
-  def steps(self):
-    """Steps taken (exact to 2^24, as in torch.optim.Adam's float32 step count)."""
-    return int(self._step)
-
-  def step(self, grad):
-    beta1, beta2 = self.betas
-    self._step += 1
-    for lr, slices in self._groups.items():
-      torch._fused_adam_(  # pylint: disable=protected-access
-          [self.params[s] for s in slices], [grad[s] for s in slices],
-          [self.exp_avg[s] for s in slices], [self.exp_avg_sq[s] for s in slices], [],
-          [self._step] * len(slices), lr=lr, beta1=beta1, beta2=beta2, weight_decay=0.0,
-          eps=self.eps, amsgrad=False, maximize=False)
-
-  def state_dict(self):
-    return {'exp_avg': self.exp_avg.clone(), 'exp_avg_sq': self.exp_avg_sq.clone(),
-            'steps': self.steps}
-
-  def load_state_dict(self, state):
-    self.exp_avg.copy_(state['exp_avg'])
-    self.exp_avg_sq.copy_(state['exp_avg_sq'])
-    self._step.fill_(int(state['steps']))
-
-
 class SAC:
   """The learner: networks, optimiser, and `update`, one per environment step."""
 
@@ -285,9 +216,9 @@ class SAC:
     """Fills `self.params.grad` with d(critic loss + actor loss)/dθ at the current θ, for the
     noise of `draw_noise`, temperature α and mirror-loss weight ω_s; returns (critic loss,
     actor loss, Q(s, a), log π(ã|s))."""
-    target = self.td_target(reward, next_obs, discount, next_noise, alpha)
-    actor_loss, log_prob = self.actor_gradients(obs, noise, alpha, omega_s)
-    critic_loss, q = self.critic_gradients(obs, action, target)
+    target = td_target(self, reward, next_obs, discount, next_noise, alpha)
+    actor_loss, log_prob = actor_gradients(self, obs, noise, alpha, omega_s)
+    critic_loss, q = critic_gradients(self, obs, action, target)
     return critic_loss, actor_loss, q, log_prob
 
   def draw_noise(self, batch, omega_s):
@@ -298,86 +229,6 @@ class SAC:
     n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
     noise = torch.randn(n_policy + batch, self.action_size)
     return noise[:batch], noise[n_policy:]
-
-  def _policy(self, obs, noise):
-    """The actor on `obs`, and a = tanh(μ + σ·noise) with log π(a|s) for its first len(noise)
-    rows; returns (layer activations, μ, raw log σ, clamped log σ, σ, a, log π)."""
-    x = self.actor.activations(obs)
-    mean, raw_log_std = x[-1].chunk(2, dim=-1)
-    log_std = raw_log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
-    rows = len(noise)
-    std = log_std[:rows].exp()
-    pre_tanh = torch.addcmul(mean[:rows], std, noise)
-    action = torch.tanh(pre_tanh)
-    log_prob = (-0.5 * noise**2 - log_std[:rows] - HALF_LOG_TWO_PI
-                - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
-    return x, mean, raw_log_std, log_std, std, action, log_prob
-
-  @torch.no_grad()
-  def td_target(self, reward, next_obs, discount, next_noise, alpha):
-    """The TD target y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')) from the target
-    critics, with a' = tanh(μ(s') + σ(s')·next_noise); (B,)."""
-    *_, next_action, next_log_prob = self._policy(next_obs, next_noise)
-    next_q = self.critic_target(next_obs, next_action).min(0).values
-    return reward + self.config.gamma * discount * (next_q - alpha * next_log_prob)
-
-  @torch.no_grad()
-  def critic_gradients(self, obs, action, target):
-    """Fills the critics' part of `self.params.grad` with d(critic loss)/dθ_Q, for the critic
-    loss Σ_k mean (Q_k(s, a) − y)² with y = `target`. Returns (critic loss, Q(s, a) (2, B))."""
-    acts = self.critic.activations(torch.cat([obs, action], dim=-1))
-    q = acts[-1].squeeze(-1)
-    error = q - target
-    batch = len(obs)
-    self.critic.backward(acts, error * (2.0 / batch),
-                         grads=self.params.grads[2 * len(self.actor.layers):])
-    return (error**2).sum() / batch, q
-
-  @torch.no_grad()
-  def actor_gradients(self, obs, noise, alpha, symmetry_loss_weight):
-    """Fills the actor's part of `self.params.grad` with d(actor loss)/dθ_π.
-
-    Actor loss: mean(α log π(ã|s) − min_k Q_k(s, ã)), ã = tanh(μ(s) + σ(s)·noise), through
-    critics held fixed, plus ω_s = `symmetry_loss_weight` times the mean mirror deviation
-    (left out at 0). Returns (actor loss, log π(ã|s) (B,)).
-    """
-    batch = len(obs)
-    symmetric = bool(symmetry_loss_weight)
-    rows = with_mirrored(obs, self.mirror[0]) if symmetric else obs
-    x, mean, raw_log_std, log_std, std, a_pi, log_prob_pi = self._policy(rows, noise)
-    acts = self.critic.activations(torch.cat([obs, a_pi], dim=-1))
-    q_pi = acts[-1].squeeze(-1)
-    first = q_pi[0] <= q_pi[1]  # which critic min() picks
-    actor_loss = (alpha * log_prob_pi - torch.where(first, q_pi[0], q_pi[1])).mean()
-    grad_q_pi = torch.stack([first, ~first]) * (-1.0 / batch)
-    grad_action = self.critic.backward(acts, grad_q_pi, input_columns=slice(obs.shape[1], None))
-
-    # d/du of the actor loss through a = tanh(u) and through log π, whose u-dependence is
-    # −log(1 − tanh²u) (derivative 2a); log π also has −log σ directly.
-    grad_log_prob = alpha / batch
-    grad_mean = grad_action * (1 - a_pi**2) + (2 * grad_log_prob) * a_pi  # = d/du
-    grad_log_std = grad_mean * std * noise - grad_log_prob
-    if symmetric:  # ω_s·mean|tanh(μ(s)) − Ψ_a tanh(μ(Ψ_o s))|², deterministic actions
-      det = torch.tanh(mean)
-      here, there = det[:batch], det[batch:]
-      deviation = here - there[:, self.mirror[1]]
-      actor_loss = actor_loss + symmetry_loss_weight * (deviation**2).sum(-1).mean()
-      g = 2 * symmetry_loss_weight / batch * deviation
-      grad_det = torch.cat([g, -g[:, torch.argsort(self.mirror[1])]])
-      # Ψ_o(s) rows get no gradient from the SAC loss, only from the mirror term.
-      grad_mean = torch.cat([grad_mean, torch.zeros_like(grad_mean)]) + grad_det * (1 - det**2)
-      grad_log_std = torch.cat([grad_log_std, torch.zeros_like(grad_log_std)])
-    in_range = log_std == raw_log_std  # the clamp passes gradient inside its range
-    upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)
-    grads = self.params.grads
-    layers = self.actor.layers
-    for i in reversed(range(len(layers))):
-      below = x[i]
-      torch.mm(upstream.t(), below, out=grads[2 * i])
-      torch.sum(upstream, 0, out=grads[2 * i + 1])
-      if i > 0:
-        upstream = relu_backward_(torch.mm(upstream, layers[i].weight), below)
-    return actor_loss, log_prob_pi
 
   @torch.no_grad()
   def step(self, critic_loss, actor_loss, q, log_prob):
@@ -408,3 +259,92 @@ class SAC:
     self.log_alpha.copy_(state['log_alpha'].reshape(1))
     if self.alpha_optimizer is not None:
       self.alpha_optimizer.load_state_dict(state['alpha_optimizer'])
+
+
+# The update's parts, as functions of the learner `agent` (a `SAC`). `SAC.update` runs them in
+# one process; `agents.actor_worker.Updates` runs the TD target and the actor's part in another.
+
+
+def policy_outputs(actor, obs, noise):
+  """`actor` on `obs`, and a = tanh(μ + σ·noise) with log π(a|s) for its first len(noise)
+  rows; returns (layer activations, μ, raw log σ, clamped log σ, σ, a, log π)."""
+  x = actor.activations(obs)
+  mean, raw_log_std = x[-1].chunk(2, dim=-1)
+  log_std = raw_log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+  rows = len(noise)
+  std = log_std[:rows].exp()
+  pre_tanh = torch.addcmul(mean[:rows], std, noise)
+  action = torch.tanh(pre_tanh)
+  log_prob = (-0.5 * noise**2 - log_std[:rows] - HALF_LOG_TWO_PI
+              - log_one_minus_tanh_squared(pre_tanh)).sum(-1)
+  return x, mean, raw_log_std, log_std, std, action, log_prob
+
+
+@torch.no_grad()
+def td_target(agent, reward, next_obs, discount, next_noise, alpha):
+  """The TD target y = r + γ·discount·(min_k Q'_k(s', a') − α log π(a'|s')) from the target
+  critics, with a' = tanh(μ(s') + σ(s')·next_noise); (B,)."""
+  *_, next_action, next_log_prob = policy_outputs(agent.actor, next_obs, next_noise)
+  next_q = agent.critic_target(next_obs, next_action).min(0).values
+  return reward + agent.config.gamma * discount * (next_q - alpha * next_log_prob)
+
+
+@torch.no_grad()
+def critic_gradients(agent, obs, action, target):
+  """Fills the critics' part of `agent.params.grad` with d(critic loss)/dθ_Q, for the critic
+  loss Σ_k mean (Q_k(s, a) − y)² with y = `target`. Returns (critic loss, Q(s, a) (2, B))."""
+  acts = agent.critic.activations(torch.cat([obs, action], dim=-1))
+  q = acts[-1].squeeze(-1)
+  error = q - target
+  batch = len(obs)
+  agent.critic.backward(acts, error * (2.0 / batch),
+                        grads=agent.params.grads[2 * len(agent.actor.layers):])
+  return (error**2).sum() / batch, q
+
+
+@torch.no_grad()
+def actor_gradients(agent, obs, noise, alpha, symmetry_loss_weight):
+  """Fills the actor's part of `agent.params.grad` with d(actor loss)/dθ_π.
+
+  Actor loss: mean(α log π(ã|s) − min_k Q_k(s, ã)), ã = tanh(μ(s) + σ(s)·noise), through
+  critics held fixed, plus ω_s = `symmetry_loss_weight` times the mean mirror deviation
+  (left out at 0). Returns (actor loss, log π(ã|s) (B,)).
+  """
+  batch = len(obs)
+  symmetric = bool(symmetry_loss_weight)
+  rows = with_mirrored(obs, agent.mirror[0]) if symmetric else obs
+  x, mean, raw_log_std, log_std, std, a_pi, log_prob_pi = policy_outputs(agent.actor, rows,
+                                                                          noise)
+  acts = agent.critic.activations(torch.cat([obs, a_pi], dim=-1))
+  q_pi = acts[-1].squeeze(-1)
+  first = q_pi[0] <= q_pi[1]  # which critic min() picks
+  actor_loss = (alpha * log_prob_pi - torch.where(first, q_pi[0], q_pi[1])).mean()
+  grad_q_pi = torch.stack([first, ~first]) * (-1.0 / batch)
+  grad_action = agent.critic.backward(acts, grad_q_pi, input_columns=slice(obs.shape[1], None))
+
+  # d/du of the actor loss through a = tanh(u) and through log π, whose u-dependence is
+  # −log(1 − tanh²u) (derivative 2a); log π also has −log σ directly.
+  grad_log_prob = alpha / batch
+  grad_mean = grad_action * (1 - a_pi**2) + (2 * grad_log_prob) * a_pi  # = d/du
+  grad_log_std = grad_mean * std * noise - grad_log_prob
+  if symmetric:  # ω_s·mean|tanh(μ(s)) − Ψ_a tanh(μ(Ψ_o s))|², deterministic actions
+    det = torch.tanh(mean)
+    here, there = det[:batch], det[batch:]
+    deviation = here - there[:, agent.mirror[1]]
+    actor_loss = actor_loss + symmetry_loss_weight * (deviation**2).sum(-1).mean()
+    g = 2 * symmetry_loss_weight / batch * deviation
+    grad_det = torch.cat([g, -g[:, torch.argsort(agent.mirror[1])]])
+    # Ψ_o(s) rows get no gradient from the SAC loss, only from the mirror term.
+    grad_mean = torch.cat([grad_mean, torch.zeros_like(grad_mean)]) + grad_det * (1 - det**2)
+    grad_log_std = torch.cat([grad_log_std, torch.zeros_like(grad_log_std)])
+  in_range = log_std == raw_log_std  # the clamp passes gradient inside its range
+  upstream = torch.cat([grad_mean, grad_log_std * in_range], dim=-1)
+  grads = agent.params.grads
+  layers = agent.actor.layers
+  for i in reversed(range(len(layers))):
+    below = x[i]
+    torch.mm(upstream.t(), below, out=grads[2 * i])
+    torch.sum(upstream, 0, out=grads[2 * i + 1])
+    if i > 0:
+      upstream = relu_backward_(torch.mm(upstream, layers[i].weight), below)
+  return actor_loss, log_prob_pi

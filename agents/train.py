@@ -106,9 +106,93 @@ def train(args):
   return run.agent
 
 
+def build_agent(args):
+  """The SAC learner of `args`, with the biped's mirror maps."""
+  config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
+                  autotune=args.autotune, tau=args.tau, actor_lr=args.lr, critic_lr=args.lr,
+                  batch_size=args.batch_size)
+  return SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
+             mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
+                     biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+
+
+def restore(args, agent, replay, run_config):
+  """The checkpoint's state, loaded into `agent` and `replay`, on --resume; else None, after
+  loading the --init_from networks and replay if given."""
+  ckpt_path = os.path.join(args.workdir, checkpoint.CHECKPOINT)
+  exists = os.path.exists(ckpt_path)
+  if exists and not args.resume:
+    raise ValueError(f'{args.workdir} holds a checkpoint of an earlier run: pass --resume '
+                     'to continue it, or use another --workdir')
+  if not exists:
+    if args.init_from:
+      _init_agent(agent, args.init_from)
+      _init_replay(replay, os.path.join(os.path.dirname(args.init_from), checkpoint.REPLAY))
+    return None
+  state = checkpoint.load(ckpt_path)
+  # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
+  extendable = {'total_steps'} if args.curriculum == 'paper' else set()
+  stored = {**options.from_recorded(state['config']).recorded(),
+            'phases': state['config'].get('phases')}
+  differ = sorted(k for k in run_config if k not in extendable | options.SPEED_OPTIONS
+                  and stored[k] != run_config[k])
+  if differ:
+    raise ValueError(f'{ckpt_path} was written with other values of {differ}')
+  agent.load_state_dict(state['agent'])
+  torch.set_rng_state(state['torch_rng'])
+  _load_replay(replay, os.path.join(args.workdir, checkpoint.REPLAY), state['step'])
+  logging.info('resumed at step %d (episode %d)', state['step'], state['episode'])
+  return state
+
+
+class Stepper:
+  """The environment side of the loop: requests each step from the collector, adds its
+  transition to the replay, and prepares the update on a new batch once learning starts.
+
+  Random actions until --learning_starts, as a fresh run has; a lost replay is refilled. A
+  run that starts from trained networks fills its replay with the policy's actions, or learns
+  at once from the replay it found beside them.
+  """
+
+  def __init__(self, collector, replay, updates, agent, args, step, resumed):
+    self.collector, self.replay, self.updates, self.agent = collector, replay, updates, agent
+    self.batch_size = args.batch_size
+    self.refill_until = (max(step, args.learning_starts) if len(replay)
+                         else step + args.learning_starts)
+    if args.init_from and len(replay) and not resumed:
+      self.refill_until = step
+    self.uniform_until = 0 if args.init_from else self.refill_until
+    self.ahead = None  # step t + 1's `take`, run during update t
+
+  def request(self, step):
+    """Asks for the step after `step`, with the current actor or uniformly random."""
+    self.collector.request(step < self.uniform_until, self.agent.actor_parameters)
+
+  def start_episode(self, step):
+    self.collector.reset()
+    self.request(step)
+
+  def take(self, step):
+    """(transition, whether its update is prepared) of the step after `step`: the one taken
+    ahead, if any, else the one requested."""
+    if self.ahead is not None:
+      taken, self.ahead = self.ahead, None
+      return taken
+    transition = unpack(self.collector.result())
+    self.replay.add(*transition[:5])
+    updating = step + 1 >= self.refill_until
+    if updating:
+      self.updates.prepare(*self.replay.sample(self.batch_size))
+    return transition, updating
+
+  def take_ahead(self, step):
+    """`take(step)` now, while an update is in flight; the next `take` returns it."""
+    self.ahead = self.take(step)
+
+
 class Run:
-  """One training run: its agent, replay, environment, logs and counters, restored from the
-  checkpoint on --resume."""
+  """One training run: the agent and its replay, the environment, the logs and counters,
+  restored from the checkpoint on --resume."""
 
   def __init__(self, args):
     self.args = args
@@ -117,22 +201,15 @@ class Run:
     malloc.keep_freed_memory()
     torch.manual_seed(args.seed)
     self.schedule = build_curriculum(args)
-    self.config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
-                         autotune=args.autotune, tau=args.tau, actor_lr=args.lr,
-                         critic_lr=args.lr, batch_size=args.batch_size)
-    self.agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, self.config,
-                     mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
-                             biped_suite.observation.MIRROR_ACTION_PERMUTATION))
-    self.replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE,
-                         biped_suite.ACTION_SIZE)
+    self.agent = build_agent(args)
+    replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
     self.run_config = json.loads(json.dumps({  # as it reads back from a checkpoint
         **args.recorded(), 'phases': [dataclasses.asdict(p) for p in self.schedule.phases]}))
-    self.step, self.episode, self.wall_before = 0, 0, 0.0
-    self.last_eval = 0
-    self.time_to_gate = None  # {'steps', 'wall_s'} of the first actor that passed the gate
-    self.ckpt_path = os.path.join(args.workdir, checkpoint.CHECKPOINT)
-    self.replay_path = os.path.join(args.workdir, checkpoint.REPLAY)
-    state = self._restore()
+    state = restore(args, self.agent, replay, self.run_config) or {}
+    self.step, self.episode = state.get('step', 0), state.get('episode', 0)
+    self.wall_before = state.get('wall_s', 0.0)
+    self.last_eval = state.get('last_eval', self.step)
+    self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
     with open(os.path.join(args.workdir, 'config.json'), 'w') as f:
       json.dump(self.run_config, f, indent=2)
     keep = self.step if state else None
@@ -140,88 +217,42 @@ class Run:
     self.eval_log = csvfile.Log(os.path.join(args.workdir, 'eval.csv'), EVAL_FIELDS, keep)
     self.writer = _tensorboard(args.workdir)
     make_collector = CollectorProcess if args.collector == 'process' else Collector
-    self.collector = make_collector(task_kwargs(args), args.seed, args.hidden,
-                                    symmetry_reward=args.symmetry == 'reward')
+    collector = make_collector(task_kwargs(args), args.seed, args.hidden,
+                               symmetry_reward=args.symmetry == 'reward')
     try:
       self.updates = Updates(self.agent, ActorWorker(self.agent)
                              if args.actor_gradients == 'process' else None)
     except BaseException:
-      self.collector.close()
+      collector.close()
       raise
     if state:
-      self.collector.load_state(state)
+      collector.load_state(state)
+    self.stepper = Stepper(collector, replay, self.updates, self.agent, args, self.step,
+                           bool(state))
     self.start = time.time()
-    self.last_checkpoint = self.step
-    self.first_step = self.step
-    # Random actions until --learning_starts, as a fresh run has; a lost replay is refilled.
-    # A run that starts from trained networks fills its replay with the policy's actions, or
-    # learns at once from the replay it found beside them.
-    self.refill_until = (max(self.step, args.learning_starts) if len(self.replay)
-                         else self.step + args.learning_starts)
-    if args.init_from and len(self.replay) and not state:
-      self.refill_until = self.step
-    self.uniform_until = 0 if args.init_from else self.refill_until
-    self.phase = None
-    self.ahead = None  # step t + 1's `_take_step()`, run during update t
-    self.window_start, self.window_updates = self.start, 0  # updates per second, per episode
-    self.last_return = None
+    self.first_step = self.last_checkpoint = self.step
+    self.phase, self.last_return = None, None
+    self.window_start, self.window_updates = self.start, 0  # updates/s, per episode
     self.progress = ProgressLine(args.progress_every)
-
-  def _restore(self):
-    """Loads the checkpoint on --resume (returning its state), or the --init_from networks."""
-    args = self.args
-    exists = os.path.exists(self.ckpt_path)
-    if exists and not args.resume:
-      raise ValueError(f'{args.workdir} holds a checkpoint of an earlier run: pass --resume '
-                       'to continue it, or use another --workdir')
-    if not exists:
-      if args.init_from:
-        _init_agent(self.agent, args.init_from)
-        _init_replay(self.replay, os.path.join(os.path.dirname(args.init_from),
-                                               checkpoint.REPLAY))
-      return None
-    state = checkpoint.load(self.ckpt_path)
-    # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
-    extendable = {'total_steps'} if args.curriculum == 'paper' else set()
-    stored = {**options.from_recorded(state['config']).recorded(),
-              'phases': state['config'].get('phases')}
-    differ = sorted(k for k in self.run_config
-                    if k not in extendable | options.SPEED_OPTIONS
-                    and stored[k] != self.run_config[k])
-    if differ:
-      raise ValueError(f'{self.ckpt_path} was written with other values of {differ}')
-    self.agent.load_state_dict(state['agent'])
-    self.step, self.episode, self.wall_before = state['step'], state['episode'], state['wall_s']
-    self.last_eval = state.get('last_eval', self.step)
-    self.time_to_gate = state.get('time_to_gate')
-    torch.set_rng_state(state['torch_rng'])
-    _load_replay(self.replay, self.replay_path, self.step)
-    logging.info('resumed at step %d (episode %d)', self.step, self.episode)
-    return state
-
-  def wall_s(self):
-    """Seconds of training, over every resumed part of the run."""
-    return self.wall_before + time.time() - self.start
 
   def loop(self):
     """Steps, updates and logs until --total_steps: one update per environment step."""
-    total = self.args.total_steps
-    self._enter_phase(self.schedule.phase_at(self.step, self._scale_to()))
-    self._start_episode()
+    total, stepper = self.args.total_steps, self.stepper
+    self._enter_phase()
+    stepper.start_episode(self.step)
     ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
     self.window_start = time.time()
     while self.step < total:
-      (obs, action, reward, next_obs, discount, last), updating = (
-          self.ahead or self._take_step())
-      self.ahead = None
+      (obs, _, reward, next_obs, discount, last), updating = stepper.take(self.step)
       self.step += 1
       if updating:  # the actor worker starts on update t ...
         self.updates.start()
       stepping = not last and self.step < total
       if stepping:  # ... while step t + 1 runs, on the actor before update t
-        self._request_step()
+        stepper.request(self.step)
       if updating:
-        metrics = self.updates.finish(meanwhile=self._take_step_ahead if stepping else None)
+        metrics = self.updates.finish(
+            meanwhile=(lambda: stepper.take_ahead(self.step)) if stepping else None)
         self.window_updates += 1
       ep_return += reward
       ep_length += 1
@@ -232,41 +263,25 @@ class Run:
       if last or self.step >= total:  # a run may end mid-episode
         self._evaluate_and_checkpoint()
       if last and self.step < total:
-        self._enter_phase(self.schedule.phase_at(self.step, self._scale_to()))
-        self._start_episode()
+        self._enter_phase()
+        stepper.start_episode(self.step)
       self.progress.show(self._progress_text, force=self.step >= total)
 
-  def _scale_to(self):
-    return self.args.total_steps if self.args.curriculum == 'scaled' else None
+  def wall_s(self):
+    """Seconds of training, over every resumed part of the run."""
+    return self.wall_before + time.time() - self.start
 
-  def _take_step(self):
-    """The transition of the step requested, added to the replay, and whether the batch of
-    its update is prepared (not before learning starts)."""
-    transition = unpack(self.collector.result())
-    self.replay.add(*transition[:5])
-    updating = self.step + 1 >= self.refill_until
-    if updating:
-      self.updates.prepare(*self.replay.sample(self.config.batch_size))
-    return transition, updating
-
-  def _take_step_ahead(self):
-    self.ahead = self._take_step()
-
-  def _request_step(self):
-    self.collector.request(self.step < self.uniform_until, self.agent.actor_parameters)
-
-  def _start_episode(self):
-    self.collector.reset()
-    self._request_step()
-
-  def _enter_phase(self, phase):
-    """Sets the curriculum phase (its reward weights, ω_v range and ω_s) for the next episode."""
+  def _enter_phase(self):
+    """The curriculum phase at this step (its reward weights, ω_v range and ω_s), for the
+    next episode."""
+    scale_to = self.args.total_steps if self.args.curriculum == 'scaled' else None
+    phase = self.schedule.phase_at(self.step, scale_to)
     if phase == self.phase:
       return
     if self.phase is not None:
       logging.info('step %d: %s -> %s', self.step, self.phase.name, phase.name)
     self.phase = phase
-    self.collector.set_phase(phase)
+    self.stepper.collector.set_phase(phase)
     self.agent.symmetry_loss_weight = (phase.weights.omega_s if self.args.symmetry == 'loss'
                                        else 0.0)
 
@@ -290,42 +305,25 @@ class Run:
     """At an episode end, or the run's end: evaluates and checkpoints when they are due."""
     final = self.step >= self.args.total_steps
     if self.step - self.last_eval >= self.args.eval_every or (final and self.last_eval < self.step):
-      self._evaluate()
+      self.time_to_gate = evaluate_and_gate(self.agent, self.args, self.run_config, self.step,
+                                            self.phase.name, self.time_to_gate, self.wall_s(),
+                                            self.eval_log)
       self.last_eval = self.step
     if self.step - self.last_checkpoint >= self.args.checkpoint_every or (
         final and self.last_checkpoint < self.step):
       self._save_checkpoint()
       self.last_checkpoint = self.step
 
-  def _evaluate(self):
-    """The gate on the actor until one has passed (then its `best.safetensors`), and one 10 s
-    episode per EVAL_COMMANDS, into eval.csv."""
-    verdict = ''
-    if self.args.gate and self.time_to_gate is None:
-      passed, checks = gate_actor(self.agent.actor, self.args.workdir, self.run_config)
-      verdict = 'pass' if passed else 'fail: ' + ', '.join(
-          f'{c.name} ({c.start})' for c in checks if not c.passed)
-      if passed:
-        self.time_to_gate = {'steps': self.step, 'wall_s': round(self.wall_s())}
-        policy.save(os.path.join(self.args.workdir, BEST), self.agent.actor, self.run_config,
-                    {'time_to_gate': self.time_to_gate, 'gate': gate.table(checks)})
-        logging.info('step %d: the gate passes; %s written', self.step, BEST)
-    for command, result in evaluate(self.agent, self.args):
-      self.eval_log.write(dict(
-          step=self.step, phase=self.phase.name, omega_v=command, distance=result.distance,
-          mean_speed=result.mean_speed, fell=int(result.fell),
-          episode_return=result.episode_return, gate=verdict,
-          **_gate_columns(self.time_to_gate)))
-
   def _save_checkpoint(self):
-    checkpoint.save(self.replay_path, {**self.replay.state_dict(), 'step': self.step})
-    checkpoint.save(self.ckpt_path, {
+    workdir = self.args.workdir
+    checkpoint.save(os.path.join(workdir, checkpoint.REPLAY),
+                    {**self.stepper.replay.state_dict(), 'step': self.step})
+    checkpoint.save(os.path.join(workdir, checkpoint.CHECKPOINT), {
         'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
         'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
         'wall_s': self.wall_s(), 'config': self.run_config,
-        'torch_rng': torch.get_rng_state(), **self.collector.state()})
-    policy.save(os.path.join(self.args.workdir, 'policy.safetensors'), self.agent.actor,
-                self.run_config)
+        'torch_rng': torch.get_rng_state(), **self.stepper.collector.state()})
+    policy.save(os.path.join(workdir, 'policy.safetensors'), self.agent.actor, self.run_config)
 
   def _progress_text(self):
     return training_status(self.step, self.args.total_steps, self.phase.name, self.episode,
@@ -334,12 +332,35 @@ class Run:
 
   def close(self):
     try:
-      self.collector.close()
+      self.stepper.collector.close()
     finally:
       self.updates.close()
     self.progress.close()
     if self.writer is not None:
       self.writer.close()
+
+
+def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, wall_s,
+                      eval_log):
+  """One evaluation at `step`: the gate on the actor until one has passed (then its
+  `best.safetensors`), and one 10 s episode per EVAL_COMMANDS, into `eval_log`. Returns the
+  run's time_to_gate, None until the gate has passed."""
+  verdict = ''
+  if args.gate and time_to_gate is None:
+    passed, checks = gate_actor(agent.actor, args.workdir, run_config)
+    verdict = 'pass' if passed else 'fail: ' + ', '.join(
+        f'{c.name} ({c.start})' for c in checks if not c.passed)
+    if passed:
+      time_to_gate = {'steps': step, 'wall_s': round(wall_s)}
+      policy.save(os.path.join(args.workdir, BEST), agent.actor, run_config,
+                  {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
+      logging.info('step %d: the gate passes; %s written', step, BEST)
+  for command, result in evaluate(agent, args):
+    eval_log.write(dict(step=step, phase=phase_name, omega_v=command, distance=result.distance,
+                        mean_speed=result.mean_speed, fell=int(result.fell),
+                        episode_return=result.episode_return, gate=verdict,
+                        **_gate_columns(time_to_gate)))
+  return time_to_gate
 
 
 def _gate_columns(time_to_gate):

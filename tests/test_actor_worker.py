@@ -4,10 +4,12 @@ import os
 import signal
 import threading
 import time
+from unittest import mock
 
 import pytest
 import torch
 
+from agents import sac
 from agents.actor_worker import ActorWorker, Updates
 from agents.sac import SAC, Config
 from test_sac import ACT, MIRROR, OBS, batch
@@ -20,13 +22,17 @@ def trained(config, target_in=None, updates=4):
   torch.manual_seed(0)
   agent = SAC(OBS, ACT, config, mirror=MIRROR)
   here = []
-  td_target = agent.td_target
-  agent.td_target = lambda *args: here.append(1) or td_target(*args)
+  td_target = sac.td_target
+  with mock.patch.object(sac, 'td_target', lambda *args: here.append(1) or td_target(*args)):
+    return _trained(agent, target_in, updates) + (len(here),)
+
+
+def _trained(agent, target_in, updates):
   torch.manual_seed(1)
   if not target_in:
     for i in range(updates):
       metrics = agent.update(*batch(seed=i))
-    return agent.params.data.clone(), agent.log_alpha.clone(), metrics, len(here)
+    return agent.params.data.clone(), agent.log_alpha.clone(), metrics
   runner = Updates(agent, ActorWorker(agent))
   pid = runner.worker._process.pid  # pylint: disable=protected-access
   try:
@@ -46,7 +52,7 @@ def trained(config, target_in=None, updates=4):
           lambda i=i: runner.prepare(*batch(seed=i + 1))) if i + 1 < updates else None)
   finally:
     runner.close()
-  return agent.params.data.clone(), agent.log_alpha.clone(), metrics, len(here)
+  return agent.params.data.clone(), agent.log_alpha.clone(), metrics
 
 
 @pytest.mark.parametrize('target_in', ['worker', 'here'])

@@ -10,7 +10,8 @@ import torch
 import biped_suite
 from agents.replay import Replay
 from agents import sac
-from agents.sac import SAC, Actor, Adam, Config
+from agents.flat import Adam
+from agents.sac import SAC, Actor, Config
 from balance import Balance
 from sac_reference import f_sym, sample
 

@@ -24,7 +24,6 @@ import dataclasses
 
 import numpy as np
 
-from agents import policy as policy_lib
 from agents.experiments import trials as trials_lib
 from biped_suite import suite, tasks
 
@@ -197,16 +196,15 @@ def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
   the stages after the first that fails are not run (and the gate fails)."""
   if not stages:
     raise ValueError(f'no gate stages; valid: {STAGES}')
-  policy = policy_lib.load(policy_path)
-  start_kwargs = starts(policy)
-  rows = []
-  for group in ([[s] for s in stages] if stop_early else [list(stages)]):
-    results = trials_lib.run_trials(trials(start_kwargs, group), policy_path, workers,
-                                    f'gate: {", ".join(group)}')
-    rows += [outcome(row, trace) for row, trace in results]
-    checks = judge(rows)
-    if stop_early and not all(c.passed for c in checks):
-      return checks, False
+  with trials_lib.TrialRunner(policy_path, workers) as runner:
+    start_kwargs = starts(runner.policy)
+    rows = []
+    for group in ([[s] for s in stages] if stop_early else [list(stages)]):
+      results = runner.run(trials(start_kwargs, group), f'gate: {", ".join(group)}')
+      rows += [outcome(row, trace) for row, trace in results]
+      checks = judge(rows)
+      if stop_early and not all(c.passed for c in checks):
+        return checks, False
   return checks, all(c.passed for c in checks)
 
 

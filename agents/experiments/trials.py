@@ -79,26 +79,47 @@ def run_trial(trial, policy=None):
   return row, recorder.trace()
 
 
-def run_trials(trials, policy_path, workers, name):
-  """Runs `trials` on `workers` processes (1: in this one), showing progress; results in input
-  order."""
-  results = [None] * len(trials)
-  start = time.time()
-  progress = ProgressLine(every=2.0)
-  with contextlib.ExitStack() as stack:
-    if workers == 1:  # no fork: a trainer with torch threads and worker processes calls this
-      policy = policy_lib.load(policy_path)
-      jobs = ((i, run_trial(trial, policy)) for i, trial in enumerate(trials))
+class TrialRunner:
+  """Runs lists of trials of one policy file on `workers` processes (1: in this one), each
+  process loading the policy once; `policy` is this process's copy (its sidecar, for options).
+  A context manager: leaving it ends the pool."""
+
+  def __init__(self, policy_path, workers):
+    self.policy = policy_lib.load(policy_path)
+    self._pool = None
+    if workers != 1:  # a trainer, with torch threads and worker processes, asks for 1: no fork
+      self._pool = multiprocessing.get_context('fork').Pool(
+          workers, initializer=_load_worker_policy, initargs=(policy_path,))
+
+  def run(self, trials, name):
+    """The (row, trace) of each of `trials`, in input order, showing progress as `name`."""
+    results = [None] * len(trials)
+    start = time.time()
+    progress = ProgressLine(every=2.0)
+    if self._pool is None:
+      jobs = ((i, run_trial(trial, self.policy)) for i, trial in enumerate(trials))
     else:
-      pool = stack.enter_context(multiprocessing.get_context('fork').Pool(
-          workers, initializer=_load_worker_policy, initargs=(policy_path,)))
-      jobs = pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
+      jobs = self._pool.imap_unordered(_indexed_trial, list(enumerate(trials)))
     for done, (i, result) in enumerate(jobs, 1):
       results[i] = result
       progress.show(f'[{name}] {done}/{len(trials)} trials, {time.time() - start:.0f} s',
                     force=done == len(trials))
-  progress.close()
-  return results
+    progress.close()
+    return results
+
+  def __enter__(self):
+    return self
+
+  def __exit__(self, *exc):
+    if self._pool is not None:
+      self._pool.terminate()
+      self._pool.join()
+
+
+def run_trials(trials, policy_path, workers, name):
+  """`TrialRunner.run` of `trials` on a runner of its own."""
+  with TrialRunner(policy_path, workers) as runner:
+    return runner.run(trials, name)
 
 
 def _indexed_trial(item):
