@@ -154,12 +154,24 @@ class Stepper:
   at once from the replay it found beside them.
   """
 
-  def __init__(self, collector, replay, updates, agent, args, step, resumed):
-    self.collector, self.replay, self.updates, self.agent = collector, replay, updates, agent
-    self.batch_size = args.batch_size
+  def __init__(self, args, agent, replay, state, step):
+    """The collector of `args` (restored from the checkpoint `state`, if any), and `agent`'s
+    `Updates`, with the actor worker if `args` ask for it."""
+    make_collector = CollectorProcess if args.collector == 'process' else Collector
+    self.collector = make_collector(task_kwargs(args), args.seed, args.hidden,
+                                    symmetry_reward=args.symmetry == 'reward')
+    try:
+      self.updates = Updates(agent, ActorWorker(agent)
+                             if args.actor_gradients == 'process' else None)
+    except BaseException:
+      self.collector.close()
+      raise
+    if state:
+      self.collector.load_state(state)
+    self.replay, self.agent, self.batch_size = replay, agent, args.batch_size
     self.refill_until = (max(step, args.learning_starts) if len(replay)
                          else step + args.learning_starts)
-    if args.init_from and len(replay) and not resumed:
+    if args.init_from and len(replay) and not state:
       self.refill_until = step
     self.uniform_until = 0 if args.init_from else self.refill_until
     self.ahead = None  # step t + 1's `take`, run during update t
@@ -189,6 +201,12 @@ class Stepper:
     """`take(step)` now, while an update is in flight; the next `take` returns it."""
     self.ahead = self.take(step)
 
+  def close(self):
+    try:
+      self.collector.close()
+    finally:
+      self.updates.close()
+
 
 class Run:
   """One training run: the agent and its replay, the environment, the logs and counters,
@@ -210,25 +228,9 @@ class Run:
     self.wall_before = state.get('wall_s', 0.0)
     self.last_eval = state.get('last_eval', self.step)
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
-    with open(os.path.join(args.workdir, 'config.json'), 'w') as f:
-      json.dump(self.run_config, f, indent=2)
-    keep = self.step if state else None
-    self.log = csvfile.Log(os.path.join(args.workdir, 'log.csv'), LOG_FIELDS, keep)
-    self.eval_log = csvfile.Log(os.path.join(args.workdir, 'eval.csv'), EVAL_FIELDS, keep)
-    self.writer = _tensorboard(args.workdir)
-    make_collector = CollectorProcess if args.collector == 'process' else Collector
-    collector = make_collector(task_kwargs(args), args.seed, args.hidden,
-                               symmetry_reward=args.symmetry == 'reward')
-    try:
-      self.updates = Updates(self.agent, ActorWorker(self.agent)
-                             if args.actor_gradients == 'process' else None)
-    except BaseException:
-      collector.close()
-      raise
-    if state:
-      collector.load_state(state)
-    self.stepper = Stepper(collector, replay, self.updates, self.agent, args, self.step,
-                           bool(state))
+    self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
+    self.stepper = Stepper(args, self.agent, replay, state, self.step)
+    self.updates = self.stepper.updates
     self.start = time.time()
     self.first_step = self.last_checkpoint = self.step
     self.phase, self.last_return = None, None
@@ -294,10 +296,8 @@ class Run:
                alpha=float(self.agent.alpha),
                updates_per_s=self.window_updates / (now - self.window_start),
                wall_s=self.wall_s(), **{k: float(v) for k, v in metrics.items()})
-    self.log.write(row)
-    if self.writer is not None:
-      for key in ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha', *metrics):
-        self.writer.add_scalar(key, row[key], self.step)
+    self.files.log_episode(row, ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha',
+                                 *metrics))
     self.last_return = ep_return
     self.window_start, self.window_updates = now, 0
 
@@ -307,7 +307,7 @@ class Run:
     if self.step - self.last_eval >= self.args.eval_every or (final and self.last_eval < self.step):
       self.time_to_gate = evaluate_and_gate(self.agent, self.args, self.run_config, self.step,
                                             self.phase.name, self.time_to_gate, self.wall_s(),
-                                            self.eval_log)
+                                            self.files.eval_log)
       self.last_eval = self.step
     if self.step - self.last_checkpoint >= self.args.checkpoint_every or (
         final and self.last_checkpoint < self.step):
@@ -315,15 +315,11 @@ class Run:
       self.last_checkpoint = self.step
 
   def _save_checkpoint(self):
-    workdir = self.args.workdir
-    checkpoint.save(os.path.join(workdir, checkpoint.REPLAY),
-                    {**self.stepper.replay.state_dict(), 'step': self.step})
-    checkpoint.save(os.path.join(workdir, checkpoint.CHECKPOINT), {
+    self.files.save_checkpoint(self.stepper.replay, self.agent.actor, {
         'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
         'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
         'wall_s': self.wall_s(), 'config': self.run_config,
         'torch_rng': torch.get_rng_state(), **self.stepper.collector.state()})
-    policy.save(os.path.join(workdir, 'policy.safetensors'), self.agent.actor, self.run_config)
 
   def _progress_text(self):
     return training_status(self.step, self.args.total_steps, self.phase.name, self.episode,
@@ -331,11 +327,39 @@ class Run:
                            time.time() - self.start)
 
   def close(self):
-    try:
-      self.stepper.collector.close()
-    finally:
-      self.updates.close()
+    self.stepper.close()
     self.progress.close()
+    self.files.close()
+
+
+class RunFiles:
+  """The work folder's files: config.json, log.csv (and TensorBoard's events when it is
+  installed), eval.csv, and the checkpoint with its replay and the current policy. On resume
+  (`keep_until_step` given), the logs keep their rows to that step."""
+
+  def __init__(self, workdir, run_config, keep_until_step):
+    self.workdir, self.run_config = workdir, run_config
+    with open(os.path.join(workdir, 'config.json'), 'w') as f:
+      json.dump(run_config, f, indent=2)
+    self.log = csvfile.Log(os.path.join(workdir, 'log.csv'), LOG_FIELDS, keep_until_step)
+    self.eval_log = csvfile.Log(os.path.join(workdir, 'eval.csv'), EVAL_FIELDS, keep_until_step)
+    self.writer = _tensorboard(workdir)
+
+  def log_episode(self, row, scalars):
+    """Appends `row` to log.csv, and its `scalars` to TensorBoard."""
+    self.log.write(row)
+    if self.writer is not None:
+      for key in scalars:
+        self.writer.add_scalar(key, row[key], row['step'])
+
+  def save_checkpoint(self, replay, actor, state):
+    """The replay (first), the checkpoint `state`, then the actor's policy file."""
+    checkpoint.save(os.path.join(self.workdir, checkpoint.REPLAY),
+                    {**replay.state_dict(), 'step': state['step']})
+    checkpoint.save(os.path.join(self.workdir, checkpoint.CHECKPOINT), state)
+    policy.save(os.path.join(self.workdir, 'policy.safetensors'), actor, self.run_config)
+
+  def close(self):
     if self.writer is not None:
       self.writer.close()
 
