@@ -34,8 +34,9 @@ class Locomotion(composer.Task):
   """The biped follows a speed command ω_v; reward Eq. 2–6; ends when |θ| > 1.4 rad."""
 
   def __init__(self, command, weights=FINAL_WEIGHTS, arena=None, hip_spring='leg_to_hip',
-               k_hip=None, c_hip=None, normalise=True, forward_threshold=0.0, initial_leg_split=INITIAL_LEG_SPLIT,
-               initial_speed=INITIAL_SPEED, observation_noise=None):
+               k_hip=None, c_hip=None, normalise=True, forward_threshold=0.0,
+               initial_leg_split=INITIAL_LEG_SPLIT, initial_speed=INITIAL_SPEED,
+               observation_noise=None):
     """Builds the task.
 
     Args:
@@ -67,26 +68,8 @@ class Locomotion(composer.Task):
     self._walker = PassiveBiped(hip_spring=hip_spring, k_hip=k_hip, c_hip=c_hip)
     self._arena.attach(self._walker)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=HOOK_TIMESTEP)
-
-    walker_observables = self._walker.observables.as_dict()
-    for item in walker_observables.values():
-      item.enabled = True
     self._time = 0.0
-    if observation_noise is not None:
-      group, sigma, start = observation_noise
-      if group not in noise.GROUPS:
-        raise ValueError(f'unknown observation group {group!r}; valid: {sorted(noise.GROUPS)}')
-      corruptor = noise.GaussianNoise(sigma, start, clock=lambda: self._time)
-      for name in noise.GROUPS[group]:
-        getattr(self._walker.observables, name).corruptor = corruptor
-    self._omega_v_observable = observable.Generic(
-        lambda physics: np.array([self._command(physics.time())]))
-    self._omega_v_observable.enabled = True
-    # s_t order of §2.3.1: the walker's 13 states, then the command.
-    prefix = self._walker.mjcf_model.model + '/'
-    self._observables = collections.OrderedDict(
-        (prefix + name, walker_observables[prefix + name]) for name in STATE_NAMES[:-1])
-    self._observables['omega_v'] = self._omega_v_observable
+    self._observables = self._build_observables(observation_noise)
 
     self.omega_v = 0.0  # the command the current step's action was chosen under.
     self._advance_pending = False  # whether this control step's bulk physics steps are due
@@ -94,6 +77,27 @@ class Locomotion(composer.Task):
     self.last_reward_terms = {}
     self._energy = None
     self._fallen = False
+
+  def _build_observables(self, observation_noise):
+    """s_t in the order of §2.3.1: the walker's 13 states, then the command ω_v; all enabled,
+    with `observation_noise` (None, or (group, sigma, start)) on its group's states."""
+    walker_observables = self._walker.observables.as_dict()
+    for item in walker_observables.values():
+      item.enabled = True
+    if observation_noise is not None:
+      group, sigma, start = observation_noise
+      if group not in noise.GROUPS:
+        raise ValueError(f'unknown observation group {group!r}; valid: {sorted(noise.GROUPS)}')
+      corruptor = noise.GaussianNoise(sigma, start, clock=lambda: self._time)
+      for name in noise.GROUPS[group]:
+        getattr(self._walker.observables, name).corruptor = corruptor
+    omega_v = observable.Generic(lambda physics: np.array([self._command(physics.time())]))
+    omega_v.enabled = True
+    prefix = self._walker.mjcf_model.model + '/'
+    observables = collections.OrderedDict(
+        (prefix + name, walker_observables[prefix + name]) for name in STATE_NAMES[:-1])
+    observables['omega_v'] = omega_v
+    return observables
 
   @property
   def root_entity(self):
