@@ -15,7 +15,8 @@ SPEED = 'speed'    # how the run is computed, not what: recorded, may change on 
 RUN = 'run'        # where and how often it writes: not recorded
 
 
-def option(default, help, *, group=RESULT, task=False, choices=None):  # pylint: disable=redefined-builtin
+def option(default, help, *, group=RESULT, task=False,  # pylint: disable=redefined-builtin
+           choices=None):
   """A `RunOptions` field: its default, a one-line `help` with units, and metadata.
 
   `task`: the option is a task option of every environment of the run (the body, the start

@@ -182,7 +182,8 @@ def mirror_symmetric_agent():
 def test_f_sym_is_zero_for_a_mirror_symmetric_policy_and_negative_otherwise():
   obs = batch(64)[0]
   symmetric = mirror_symmetric_agent()
-  torch.testing.assert_close(f_sym(symmetric.actor, obs, *MIRROR), torch.zeros(64), atol=1e-6, rtol=0)
+  torch.testing.assert_close(f_sym(symmetric.actor, obs, *MIRROR), torch.zeros(64), atol=1e-6,
+                             rtol=0)
   torch.manual_seed(0)
   plain = SAC(OBS, ACT, mirror=MIRROR)
   assert torch.all(f_sym(plain.actor, obs, *MIRROR) < 0)

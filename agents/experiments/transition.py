@@ -6,16 +6,15 @@ import numpy as np
 
 from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import (TRANSITIONS, final_gait, last_ramp_start, run_trials,
+from agents.experiments.trials import (TRANSITIONS, final_gait, ramp_starts, run_trials,
                                        transition_trial)
-from biped_suite import gait, suite
+from biped_suite import gait
 
 
 def run(policy_path, out, config):
   """Fig. 10–12: the three profiles; transition_*.csv, transition_summary.csv, and three
   figures."""
   workers = config['workers']
-  ramp = suite.RAMP_START
   trials = [transition_trial(p) for p in TRANSITIONS]
   results = run_trials(trials, policy_path, workers, 'transition')
   plt = plots.pyplot()
@@ -25,7 +24,8 @@ def run(policy_path, out, config):
   rows = []
   for ax, cycle_ax, (row, trace) in zip(axes, cycle_axes, results):
     profile = row['profile']
-    start = int(np.searchsorted(trace.time, last_ramp_start(profile)))
+    ramps = ramp_starts(trace)  # from the recorded command
+    start = int(ramps[-1])
     converge = gait.steps_to_converge(trace.contacts, start, TRANSITIONS[profile])
     csvfile.write(os.path.join(out, f'transition_{profile}.csv'), [
         dict(time=float(t), omega_v=float(w), x_dot=float(v), theta=float(th), phase=p,
@@ -34,9 +34,9 @@ def run(policy_path, out, config):
         for t, w, v, th, p, c, es in zip(trace.time, trace.omega_v, trace.x_dot, trace.theta,
                                          gait.phases(trace.contacts), trace.thigh_com,
                                          trace.energies)])
-    plots.plot_energies(ax, trace, f'Fig. 10: {profile} (ramp from {ramp} s)')
+    plots.plot_energies(ax, trace, f'Fig. 10: {profile} (ramp from {trace.time[ramps[0]]:.1f} s)')
     theta_ax.plot(trace.time, trace.theta, label=profile)
-    before = trace.time < ramp
+    before = np.arange(len(trace)) < ramps[0]
     cycle_ax.plot(trace.thigh_com[before, 0, 0], trace.thigh_com[before, 0, 1], lw=0.8,
                   label='before')
     cycle_ax.plot(trace.thigh_com[~before, 0, 0], trace.thigh_com[~before, 0, 1], lw=0.8,

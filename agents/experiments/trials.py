@@ -13,6 +13,8 @@ import shutil
 import tempfile
 import time
 
+import numpy as np
+
 from agents import evaluation, options, policy as policy_lib
 from agents.progress import ProgressLine
 from biped_suite import gait, suite
@@ -140,8 +142,16 @@ def measure(row, trace, skip):
 
 
 def last_ramp_start(profile):
-  """[s] at which the last ramp of a transition `profile` starts."""
+  """[s] at which the last ramp of a transition `profile` starts, by its definition in the
+  suite: what a trial needs before it runs."""
   return suite.RAMP_START + (suite.RETURN_DELAY if profile == 'walk_run_walk' else 0.0)
+
+
+def ramp_starts(trace):
+  """Indices of the control steps at which a ramp of the recorded command ω_v starts: the
+  last step at the old value."""
+  changes = np.diff(trace.omega_v) != 0
+  return np.flatnonzero(changes[1:] & ~changes[:-1]) + 1
 
 
 def transition_trial(profile, task_kwargs=None, label=None):
