@@ -9,9 +9,10 @@ Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser book
 twice the arithmetic. So `update` writes the backward pass out by hand (it is a few matrix
 products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam
 (torch's fused kernel) and the Polyak average on it in a few calls (`agents.flat`).
-`tests/test_sac.py` checks each gradient against autograd on the same batch and noise. An update has three parts: the TD target,
-the critics' gradients from it, and the actor's; `agents.actor_worker.Updates` runs the first
-and last in a second process while the caller steps the environment and readies the next batch.
+`tests/test_sac.py` checks each gradient against autograd on the same batch and noise. An
+update has three parts: the TD target, the critics' gradients from it, and the actor's;
+`agents.actor_worker.Updates` runs the first and last in a second process while the caller
+steps the environment and readies the next batch.
 """
 
 import dataclasses

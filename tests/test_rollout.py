@@ -2,7 +2,9 @@
 
 import csv
 import os
+import types
 
+import numpy as np
 import pytest
 
 from agents import csvfile, policy, rollout
@@ -131,3 +133,11 @@ def test_trials_start_from_the_initial_state_the_policy_was_trained_with(tmp_pat
   trial = trials.Trial('command', {'omega_v': 0.0}, time_limit=0.02)
   _, trace = trials.run_trial(trial, loaded)
   assert trace.x_dot[0] == pytest.approx(0.5)   # recorded at reset, before the first step
+
+
+def test_ramps_are_found_in_the_recorded_command():
+  omega_v = np.concatenate([np.zeros(5), np.linspace(0, 2.5, 6)[1:], np.full(4, 2.5),
+                            np.linspace(2.5, 0, 4)[1:], np.zeros(3)])
+  trace = types.SimpleNamespace(omega_v=omega_v)
+  assert list(trials.ramp_starts(trace)) == [4, 13]   # the last steps before each ramp
+  assert list(trials.ramp_starts(types.SimpleNamespace(omega_v=np.ones(10)))) == []
