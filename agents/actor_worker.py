@@ -126,30 +126,17 @@ class ActorWorker:
     agent.params.grad.share_memory_()
     agent.target_params.data.share_memory_()
     self._shared = _SharedJobs(agent.config.batch_size, agent.obs_size, agent.action_size)
-    self._status = torch.zeros(1, dtype=torch.int64).share_memory_()
-    context = torch.multiprocessing.get_context('spawn')
-    # `go` starts a job; `claim` is the right to compute its target; `done` is released when
-    # the worker's target is in and when the actor's gradients are.
-    self._go, self._claim, self._done = (context.Semaphore(0) for _ in range(3))
-    self._errors, child = context.Pipe(duplex=False)
-    self._process = context.Process(target=_serve, daemon=True, args=(
-        self._go, self._claim, self._done, child, agent.params.data, agent.params.grad,
-        agent.target_params.data, self._shared, self._status, agent.obs_size,
-        agent.action_size, agent.config, agent.mirror, torch.get_num_threads(), os.getpid()))
-    self._process.start()
-    child.close()
+    self._process = _Process(agent, self._shared)
     self._rows = 0         # of the job in flight; 0 when none
     self._staged = 0       # rows of the staged job; 0 when none
     self._slot = 0         # where the next job is staged
     self._target = None    # its target, once taken
     self._target_here = False  # whether this side claimed it
-    self._failure = None   # the worker's traceback, once it failed
     self._take()           # the worker is ready
 
   def stage(self, obs, noise, reward, next_obs, discount, next_noise):
     """Copies the inputs of the next job there; allowed while a job is in flight."""
-    if self._failure is not None:
-      raise RuntimeError(self._failure)
+    self._process.raise_failure()
     if self._staged:
       raise RuntimeError('stage() twice without start()')
     self._staged = self._shared.write(self._slot, obs=obs, noise=noise, reward=reward,
@@ -159,16 +146,15 @@ class ActorWorker:
   def start(self, alpha, symmetry_loss_weight):
     """Starts the staged job: `td_target(reward, next_obs, discount, next_noise, alpha)`, then
     `actor_gradients(obs, noise, alpha, symmetry_loss_weight)`, there."""
-    if self._failure is not None:
-      raise RuntimeError(self._failure)
+    self._process.raise_failure()
     if self._rows:
       raise RuntimeError('start() while a job is in flight')
     if not self._staged:
       raise RuntimeError('start() without stage()')
     self._shared.inputs.numpy()[:] = self._staged, alpha, symmetry_loss_weight, self._slot
     self._rows, self._staged, self._slot = self._staged, 0, 1 - self._slot
-    self._claim.release()
-    self._go.release()
+    self._process.claim.release()
+    self._process.go.release()
 
   def target(self, compute_here):
     """The TD target (rows,) of the job in flight: the worker's once it is in, or
@@ -176,7 +162,7 @@ class ActorWorker:
     if not self._rows:
       raise RuntimeError('target() without a start()')
     if self._target is None:
-      if self._claim.acquire(False):
+      if self._process.claim.acquire(False):
         self._target_here = True
         self._target = compute_here()
       else:
@@ -198,7 +184,8 @@ class ActorWorker:
     if not self._rows:
       return
     # The worker releases `done` twice when it computes the target, once when it does not.
-    claimed = self._target is not None or self._target_here or self._claim.acquire(False)
+    claimed = (self._target is not None or self._target_here
+               or self._process.claim.acquire(False))
     releases = 1 if claimed else 2
     self._rows, self._target, self._target_here = 0, None, False
     for _ in range(releases):
@@ -206,27 +193,63 @@ class ActorWorker:
 
   def close(self):
     """Ends the process (a job in flight is dropped)."""
-    if self._process.is_alive():
-      self._shared.inputs[0] = 0  # zero rows: stop
-      self._go.release()
-      self._process.join(timeout=10)
-    if self._process.is_alive():
-      self._process.kill()
-    self._errors.close()
+    self._process.stop()
 
   def _take(self):
-    """Takes one release of `done`; raises, and stays failed, if the worker failed or died."""
-    if self._failure is None:
-      try:
-        _wait(self._done, self._process.is_alive, 'the actor worker died')
-      except RuntimeError as e:
-        self._failure = str(e)
-      else:
-        if int(self._status) == _FAILED:
-          self._failure = f'the actor worker failed:\n{self._errors.recv()}'
-    if self._failure is not None:
+    """Takes one release of `done`; a failure drops the job in flight."""
+    try:
+      self._process.take()
+    except RuntimeError:
       self._rows, self._target, self._target_here = 0, None, False
-      raise RuntimeError(self._failure)
+      raise
+
+
+class _Process:
+  """The worker process of an `ActorWorker`, its semaphores, and its failure, once it failed.
+
+  `go` starts a job; `claim` is the right to compute its target; `done` is released when the
+  worker's target is in and when the actor's gradients are.
+  """
+
+  def __init__(self, agent, shared):
+    self.shared = shared
+    self.status = torch.zeros(1, dtype=torch.int64).share_memory_()
+    context = torch.multiprocessing.get_context('spawn')
+    self.go, self.claim, self.done = (context.Semaphore(0) for _ in range(3))
+    self.errors, child = context.Pipe(duplex=False)
+    self.process = context.Process(target=_serve, daemon=True, args=(
+        self.go, self.claim, self.done, child, agent.params.data, agent.params.grad,
+        agent.target_params.data, shared, self.status, agent.obs_size, agent.action_size,
+        agent.config, agent.mirror, torch.get_num_threads(), os.getpid()))
+    self.process.start()
+    child.close()
+    self.failure = None  # the worker's traceback, once it failed
+
+  def raise_failure(self):
+    if self.failure is not None:
+      raise RuntimeError(self.failure)
+
+  def take(self):
+    """Takes one release of `done`; raises, and stays failed, if the worker failed or died."""
+    if self.failure is None:
+      try:
+        _wait(self.done, self.process.is_alive, 'the actor worker died')
+      except RuntimeError as e:
+        self.failure = str(e)
+      else:
+        if int(self.status) == _FAILED:
+          self.failure = f'the actor worker failed:\n{self.errors.recv()}'
+    self.raise_failure()
+
+  def stop(self):
+    """Ends the process (a job in flight is dropped)."""
+    if self.process.is_alive():
+      self.shared.inputs[0] = 0  # zero rows: stop
+      self.go.release()
+      self.process.join(timeout=10)
+    if self.process.is_alive():
+      self.process.kill()
+    self.errors.close()
 
 
 class _SharedJobs:

@@ -34,7 +34,7 @@ def _trained(agent, target_in, updates):
       metrics = agent.update(*batch(seed=i))
     return agent.params.data.clone(), agent.log_alpha.clone(), metrics
   runner = Updates(agent, ActorWorker(agent))
-  pid = runner.worker._process.pid  # pylint: disable=protected-access
+  pid = runner.worker._process.process.pid  # pylint: disable=protected-access
   try:
     runner.prepare(*batch(seed=0))
     for i in range(updates):
@@ -43,7 +43,7 @@ def _trained(agent, target_in, updates):
         threading.Timer(0.2, os.kill, (pid, signal.SIGCONT)).start()
       runner.start()
       if target_in == 'worker':  # the worker claims the target meanwhile
-        claim = runner.worker._claim  # pylint: disable=protected-access
+        claim = runner.worker._process.claim  # pylint: disable=protected-access
         deadline = time.time() + 30
         while claim.get_value() and time.time() < deadline:
           time.sleep(0.001)
@@ -88,8 +88,8 @@ def test_an_error_in_the_worker_is_raised_with_its_traceback(agent_with_worker):
 
 
 def test_a_dead_worker_is_reported(agent_with_worker):
-  agent_with_worker.worker._process.kill()  # pylint: disable=protected-access
-  agent_with_worker.worker._process.join()  # pylint: disable=protected-access
+  agent_with_worker.worker._process.process.kill()  # pylint: disable=protected-access
+  agent_with_worker.worker._process.process.join()  # pylint: disable=protected-access
   with pytest.raises(RuntimeError, match='actor worker died'):
     agent_with_worker.update(*batch())
   with pytest.raises(RuntimeError, match='actor worker died'):  # and says so again
@@ -106,7 +106,7 @@ def test_a_failure_here_leaves_the_worker_ready_for_the_next_update(agent_with_w
 
 def test_a_failure_in_a_target_claimed_here_leaves_the_worker_ready(agent_with_worker):
   worker = agent_with_worker.worker
-  pid = worker._process.pid  # pylint: disable=protected-access
+  pid = worker._process.process.pid  # pylint: disable=protected-access
   obs, _, reward, next_obs, discount = batch()
   noise = torch.zeros(32, ACT)
   worker.stage(obs, noise, reward, next_obs, discount, noise)
@@ -184,4 +184,4 @@ def test_close_ends_the_process():
   worker = ActorWorker(agent)
   Updates(agent, worker).update(*batch())
   worker.close()
-  assert not worker._process.is_alive()  # pylint: disable=protected-access
+  assert not worker._process.process.is_alive()  # pylint: disable=protected-access
