@@ -208,6 +208,28 @@ class Stepper:
       self.updates.close()
 
 
+@dataclasses.dataclass
+class EpisodeStats:
+  """What log.csv says of the episode under way: its return, length, mean |ẋ| [m/s], and the
+  learner's updates per wall second."""
+  episode_return: float = 0.0
+  episode_length: int = 0
+  abs_x_dot: float = 0.0  # summed over steps
+  updates: int = 0
+  start: float = dataclasses.field(default_factory=time.time)
+
+  def add(self, reward, next_obs, updated):
+    self.episode_return += reward
+    self.episode_length += 1
+    self.abs_x_dot += abs(float(next_obs[0]))
+    self.updates += int(updated)
+
+  def row(self):
+    return dict(episode_return=self.episode_return, episode_length=self.episode_length,
+                mean_abs_x_dot=self.abs_x_dot / self.episode_length,
+                updates_per_s=self.updates / (time.time() - self.start))
+
+
 class Run:
   """One training run: the agent and its replay, the environment, the logs and counters,
   restored from the checkpoint on --resume."""
@@ -234,7 +256,6 @@ class Run:
     self.start = time.time()
     self.first_step = self.last_checkpoint = self.step
     self.phase, self.last_return = None, None
-    self.window_start, self.window_updates = self.start, 0  # updates/s, per episode
     self.progress = ProgressLine(args.progress_every)
 
   def loop(self):
@@ -242,8 +263,7 @@ class Run:
     total, stepper = self.args.total_steps, self.stepper
     self._enter_phase()
     stepper.start_episode(self.step)
-    ep_return, ep_length, ep_speed, metrics = 0.0, 0, 0.0, {}
-    self.window_start = time.time()
+    episode, metrics = EpisodeStats(), {}
     while self.step < total:
       (obs, _, reward, next_obs, discount, last), updating = stepper.take(self.step)
       self.step += 1
@@ -255,13 +275,10 @@ class Run:
       if updating:
         metrics = self.updates.finish(
             meanwhile=(lambda: stepper.take_ahead(self.step)) if stepping else None)
-        self.window_updates += 1
-      ep_return += reward
-      ep_length += 1
-      ep_speed += abs(float(next_obs[0]))
+      episode.add(reward, next_obs, updating)
       if last:
-        self._log_episode(float(obs[-1]), ep_return, ep_length, ep_speed, discount, metrics)
-        ep_return, ep_length, ep_speed = 0.0, 0, 0.0
+        self._log_episode(episode, float(obs[-1]), discount, metrics)
+        episode = EpisodeStats()
       if last or self.step >= total:  # a run may end mid-episode
         self._evaluate_and_checkpoint()
       if last and self.step < total:
@@ -287,19 +304,14 @@ class Run:
     self.agent.symmetry_loss_weight = (phase.weights.omega_s if self.args.symmetry == 'loss'
                                        else 0.0)
 
-  def _log_episode(self, omega_v, ep_return, ep_length, ep_speed, discount, metrics):
+  def _log_episode(self, episode, omega_v, discount, metrics):
     self.episode += 1
-    now = time.time()
     row = dict(step=self.step, phase=self.phase.name, episode=self.episode, omega_v=omega_v,
-               episode_return=ep_return, episode_length=ep_length,
-               mean_abs_x_dot=ep_speed / ep_length, fell=int(discount == 0),
-               alpha=float(self.agent.alpha),
-               updates_per_s=self.window_updates / (now - self.window_start),
+               **episode.row(), fell=int(discount == 0), alpha=float(self.agent.alpha),
                wall_s=self.wall_s(), **{k: float(v) for k, v in metrics.items()})
     self.files.log_episode(row, ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha',
                                  *metrics))
-    self.last_return = ep_return
-    self.window_start, self.window_updates = now, 0
+    self.last_return = episode.episode_return
 
   def _evaluate_and_checkpoint(self):
     """At an episode end, or the run's end: evaluates and checkpoints when they are due."""
