@@ -132,7 +132,11 @@ class ActorWorker:
     self._slot = 0         # where the next job is staged
     self._target = None    # its target, once taken
     self._target_here = False  # whether this side claimed it
-    self._take()           # the worker is ready
+    try:
+      self._take()         # the worker is ready
+    except BaseException:
+      self._process.stop()
+      raise
 
   def stage(self, obs, noise, reward, next_obs, discount, next_noise):
     """Copies the inputs of the next job there; allowed while a job is in flight."""

@@ -19,9 +19,8 @@ import time
 import numpy as np
 import torch
 from absl import app, flags
-from absl.testing import flagsaver
 
-from agents import malloc, train
+from agents import malloc, options, train
 from agents.actor_worker import ActorWorker, Updates
 from agents.collector import Collector
 from agents.replay import Replay
@@ -34,12 +33,12 @@ _TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-en
 OBS, ACT, HIDDEN, BATCH = 14, 2, 100, 256
 
 
-def this_agent_rate(updates, actor_worker):
+def this_agent_rate(updates, with_worker):
   """Updates/s of `agents.sac.SAC` on random batches, with an `ActorWorker` process when
-  `actor_worker`. Back-to-back updates leave nothing to overlap, so this side mostly claims
+  `with_worker`. Back-to-back updates leave nothing to overlap, so this side mostly claims
   the TD target and the worker computes the actor's gradients only."""
   agent = SAC(OBS, ACT)
-  runner = Updates(agent, ActorWorker(agent) if actor_worker else None)
+  runner = Updates(agent, ActorWorker(agent) if with_worker else None)
   try:
     return _updates_per_s(runner, updates)
   finally:
@@ -133,11 +132,10 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
   """
   warmup = 1000
   with tempfile.TemporaryDirectory() as workdir:
-    with flagsaver.flagsaver(workdir=workdir, total_steps=warmup + steps, learning_starts=warmup,
-                             eval_every=10**9, checkpoint_every=10**9, replay_size=50_000,
-                             progress_every=10**9, collector=collector,
-                             actor_gradients=actor_gradients, without_lp1=lp3, without_lp2=lp3):
-      train.train(flags.FLAGS)
+    train.train(options.RunOptions(
+        workdir=workdir, total_steps=warmup + steps, learning_starts=warmup, eval_every=10**9,
+        checkpoint_every=10**9, replay_size=50_000, progress_every=10**9, collector=collector,
+        actor_gradients=actor_gradients, without_lp1=lp3, without_lp2=lp3))
     with open(os.path.join(workdir, 'log.csv')) as f:
       rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
   if len(rows) < 2:
@@ -150,8 +148,8 @@ def main(argv):
   del argv
   torch.set_num_threads(flags.FLAGS.threads)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
-  ours = this_agent_rate(_UPDATES.value, actor_worker=False)
-  split = this_agent_rate(_UPDATES.value, actor_worker=True)
+  ours = this_agent_rate(_UPDATES.value, with_worker=False)
+  split = this_agent_rate(_UPDATES.value, with_worker=True)
   # The actor worker uses both cores: stable-baselines3 gets them too, at its better count.
   theirs = stable_baselines3_rates(_UPDATES.value, (1, 2))
   collector_ms = collector_step_ms(2000)

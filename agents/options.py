@@ -101,10 +101,13 @@ class RunOptions:
       if choices and value not in choices:
         raise ValueError(f'{field.name} must be one of {choices}, got {value!r}')
       if field.type is tuple:  # a range: () or two numbers low <= high
-        value = tuple(float(v) for v in value)
-        if value and (len(value) != 2 or value[0] > value[1]):
+        try:
+          value = tuple(float(v) for v in value)
+        except (TypeError, ValueError):
+          value = None
+        if value is None or value and (len(value) != 2 or value[0] > value[1]):
           raise ValueError(f'{field.name} is two numbers low,high with low <= high; '
-                           f'got {list(value)}')
+                           f'got {getattr(self, field.name)!r}')
         object.__setattr__(self, field.name, value)
 
   def recorded(self):
@@ -164,11 +167,17 @@ def define_flags(flag_values):
       define(**kwargs)
 
 
-def from_flags(flag_values):
-  """The `RunOptions` of parsed flags: the recipe's values, then every flag that was given."""
-  recipe = RECIPES[flag_values.recipe]
+def from_flags(flag_values, recorded=None):
+  """The `RunOptions` of parsed flags: every flag that was set, over the `recorded` config of
+  the run being resumed if given, else over the recipe's values."""
+  base = dataclasses.asdict(from_recorded(recorded)) if recorded is not None else RECIPES[
+      flag_values.recipe]
   values = {}
-  for name in FIELDS:
+  for name, field in FIELDS.items():
     flag = flag_values[name]
-    values[name] = flag.value if flag.present or name not in recipe else recipe[name]
+    given = not flag.using_default_value  # on the command line, or set in code
+    if given or field.metadata['group'] == RUN or name not in base:
+      values[name] = flag.value
+    else:
+      values[name] = base[name]
   return RunOptions(**values)

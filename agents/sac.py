@@ -3,12 +3,14 @@
 Actor: tanh-squashed Gaussian, two hidden layers of 100 units. Critics: twin Q networks of the
 same size, fused into one batched network (one `baddbmm` per layer for both), with
 Polyak-averaged targets. Fixed temperature α = 0.2 by default, automatic tuning as an option.
-The symmetry term of Eq. 7 is here too: as a reward (`f_sym`) or as an actor loss (Yu et al.).
+The symmetry term of Eq. 7 is here too: `f_sym_of` for the reward the collector adds, and the
+actor mirror loss of Yu et al. (2018) in `actor_gradients`.
 
 Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser bookkeeping) costs
-twice the arithmetic. So `update` writes the backward pass out by hand (it is a few matrix
-products per layer), keeps every parameter and gradient in one flat tensor, and runs Adam
-(torch's fused kernel) and the Polyak average on it in a few calls (`agents.flat`).
+twice the arithmetic. So the update's functions write the backward pass out by hand (it is a
+few matrix products per layer), and the learner keeps every parameter and gradient in one flat
+tensor and runs Adam (torch's fused kernel) and the Polyak average on it in a few calls
+(`agents.flat`).
 `tests/test_sac.py` checks each gradient against autograd on the same batch and noise. An
 update has three parts: the TD target, the critics' gradients from it, and the actor's;
 `agents.actor_worker.Updates` runs the first and last in a second process while the caller

@@ -25,7 +25,7 @@ import time
 
 from absl import app, flags
 
-from agents import sweep_results
+from agents import options, sweep_results
 from agents.sweep_results import FAILED, RESULT
 
 # Each condition's flags, added to the sweep's `base` and the command's --steps and --seed.
@@ -147,7 +147,7 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
   table = trials(sweep, seeds, steps, extra)
   os.makedirs(out, exist_ok=True)
   check_settings(out, {'sweep': sweep, 'seeds': [int(s) for s in seeds], 'steps': steps,
-                       'train_flags': extra or {}})
+                       'train_flags': extra or {}, 'recipe': options.RECIPES['default']})
   if address is None:
     ray.init(include_dashboard=False, num_cpus=os.cpu_count(), log_to_driver=False)
   else:

@@ -160,14 +160,15 @@ class Stepper:
     make_collector = CollectorProcess if args.collector == 'process' else Collector
     self.collector = make_collector(task_kwargs(args), args.seed, args.hidden,
                                     symmetry_reward=args.symmetry == 'reward')
+    self.updates = None
     try:
       self.updates = Updates(agent, ActorWorker(agent)
                              if args.actor_gradients == 'process' else None)
+      if state:
+        self.collector.load_state(state)
     except BaseException:
-      self.collector.close()
+      self.close()
       raise
-    if state:
-      self.collector.load_state(state)
     self.replay, self.agent, self.batch_size = replay, agent, args.batch_size
     self.refill_until = (max(step, args.learning_starts) if len(replay)
                          else step + args.learning_starts)
@@ -205,7 +206,8 @@ class Stepper:
     try:
       self.collector.close()
     finally:
-      self.updates.close()
+      if self.updates is not None:
+        self.updates.close()
 
 
 @dataclasses.dataclass
@@ -251,9 +253,9 @@ class Run:
     self.last_eval = state.get('last_eval', self.step)
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
     self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
+    self.start = time.time()  # wall time counts the start of the second processes
     self.stepper = Stepper(args, self.agent, replay, state, self.step)
     self.updates = self.stepper.updates
-    self.start = time.time()
     self.first_step = self.last_checkpoint = self.step
     self.phase, self.last_return = None, None
     self.progress = ProgressLine(args.progress_every)
@@ -315,16 +317,20 @@ class Run:
 
   def _evaluate_and_checkpoint(self):
     """At an episode end, or the run's end: evaluates and checkpoints when they are due."""
-    final = self.step >= self.args.total_steps
-    if self.step - self.last_eval >= self.args.eval_every or (final and self.last_eval < self.step):
+    if self._due(self.last_eval, self.args.eval_every):
       self.time_to_gate = evaluate_and_gate(self.agent, self.args, self.run_config, self.step,
                                             self.phase.name, self.time_to_gate, self.wall_s(),
                                             self.files.eval_log)
       self.last_eval = self.step
-    if self.step - self.last_checkpoint >= self.args.checkpoint_every or (
-        final and self.last_checkpoint < self.step):
+    if self._due(self.last_checkpoint, self.args.checkpoint_every):
       self._save_checkpoint()
       self.last_checkpoint = self.step
+
+  def _due(self, last, every):
+    """Whether an evaluation or checkpoint last made at step `last` is due again: `every`
+    steps later, or at the run's end."""
+    final = self.step >= self.args.total_steps
+    return self.step - last >= every or (final and last < self.step)
 
   def _save_checkpoint(self):
     self.files.save_checkpoint(self.stepper.replay, self.agent.actor, {
@@ -460,8 +466,12 @@ def main(argv):
   del argv
   if not FLAGS.workdir:
     raise app.UsageError('--workdir is required')
+  ckpt_path = os.path.join(FLAGS.workdir, checkpoint.CHECKPOINT)
+  # --resume continues the run as it was recorded; only the flags given may differ from it.
+  recorded = (checkpoint.load(ckpt_path)['config']
+              if FLAGS.resume and os.path.exists(ckpt_path) else None)
   try:
-    args = options.from_flags(FLAGS)
+    args = options.from_flags(FLAGS, recorded)
   except ValueError as e:
     raise app.UsageError(str(e)) from e
   train(args)

@@ -141,3 +141,10 @@ def test_ramps_are_found_in_the_recorded_command():
   trace = types.SimpleNamespace(omega_v=omega_v)
   assert list(trials.ramp_starts(trace)) == [4, 13]   # the last steps before each ramp
   assert list(trials.ramp_starts(types.SimpleNamespace(omega_v=np.ones(10)))) == []
+
+
+def test_transitions_of_a_policy_that_falls_before_its_ramps(tmp_path):
+  rows = run('transition', tmp_path / 'random', 'random')   # falls within 1.5 s
+  assert [r['profile'] for r in rows] == list(trials.TRANSITIONS)
+  assert all(r['fell'] and r['steps_to_converge'] == -1 for r in rows)
+  assert_png(tmp_path / 'random' / 'transition.png')

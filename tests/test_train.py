@@ -474,3 +474,44 @@ def test_recorded_options_name_every_result_and_speed_option_and_no_run_option()
   # A config written before an option existed reads back with the paper's value of it.
   old = {k: v for k, v in recorded.items() if k != 'low_command_probability'}
   assert options.from_recorded(old).low_command_probability == 0.0
+
+
+def test_resume_continues_the_recorded_run_whatever_the_recipe(tmp_path):
+  """--resume takes every option not given from the checkpoint: a run of the paper's recipe
+  continues as one without --recipe=paper."""
+  common = ['--learning_starts=100', '--checkpoint_every=100', '--eval_every=1000000',
+            '--replay_size=5000', '--nogate']
+  binary = [sys.executable, '-m', 'agents.train', f'--workdir={tmp_path}', *common]
+  subprocess.run(binary + ['--recipe=paper', '--total_steps=200'], cwd=ROOT, check=True,
+                 capture_output=True)
+  subprocess.run(binary + ['--resume', '--total_steps=300'], cwd=ROOT, check=True,
+                 capture_output=True)
+  state = checkpoint.load(str(tmp_path / 'checkpoint.pt'))
+  assert state['step'] == 300
+  assert (state['config']['forward_threshold'], state['config']['initial_speed'],
+          state['config']['low_command_probability']) == (0.0, 0.0, 0.0)
+  result = subprocess.run(binary + ['--resume', '--total_steps=400', '--forward_threshold=0.3'],
+                          cwd=ROOT, capture_output=True, text=True)
+  assert result.returncode != 0 and 'forward_threshold' in result.stderr
+
+
+def test_resume_reads_a_checkpoint_written_before_newer_options(tmp_path):
+  """An older checkpoint: ranges as strings, and no key for options added since."""
+  run_in_process(tmp_path, total_steps=200, step_height_range=(0.0, 0.01))
+  path = str(tmp_path / 'checkpoint.pt')
+  state = checkpoint.load(path)
+  state['config']['step_height_range'] = ['0', '0.01']
+  for name in ('low_command_probability', 'k_hip', 'c_hip'):
+    del state['config'][name]
+  checkpoint.save(path, state)
+  run_in_process(tmp_path, total_steps=300, resume=True, step_height_range=(0.0, 0.01))
+  assert checkpoint.load(path)['step'] == 300
+
+
+def test_flags_set_in_code_override_the_recipe():
+  values = flags.FlagValues()
+  options.define_flags(values)
+  values(['agents.train'])
+  values.forward_threshold = 0.0
+  assert options.from_flags(values).forward_threshold == 0.0
+  assert options.from_flags(values).initial_speed == 0.5   # the recipe's, not given

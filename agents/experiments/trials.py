@@ -25,6 +25,7 @@ class ExperimentError(ValueError):
 
 
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
+RAMPS = {'walk_to_run': 1, 'run_to_walk': 1, 'walk_run_walk': 2}  # ramps of each profile
 FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 
 
