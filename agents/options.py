@@ -112,15 +112,13 @@ class RunOptions:
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""
-    return {field.name: list(value) if isinstance(value, tuple) else value
-            for field, value in self._items() if field.metadata['group'] != RUN}
+    values = {name: getattr(self, name) for name, field in FIELDS.items()
+              if field.metadata['group'] != RUN}
+    return {name: list(v) if isinstance(v, tuple) else v for name, v in values.items()}
 
   def task_options(self):
     """The task options of every environment of the run (`TASK_OPTIONS`)."""
     return {name: getattr(self, name) for name in TASK_OPTIONS}
-
-  def _items(self):
-    return ((field, getattr(self, field.name)) for field in dataclasses.fields(self))
 
 
 FIELDS = {field.name: field for field in dataclasses.fields(RunOptions)}
