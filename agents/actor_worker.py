@@ -45,13 +45,13 @@ class Updates:
 
   @torch.no_grad()
   def prepare(self, obs, action, reward, next_obs, discount):
-    """Readies an update on a batch: draws its noise (`SAC.draw_noise`) and hands batch and
+    """Readies an update on a batch: draws its noise (`sac.draw_noise`) and hands batch and
     noise to the worker. It reads no parameter, so it may run while the update before is in
     flight. The update's ω_s (`agent.symmetry_loss_weight`) is fixed here, its α at `start`."""
     if self._prepared is not None:
       raise RuntimeError('prepare() twice without start()')
     omega_s = self.agent.symmetry_loss_weight
-    noise, next_noise = self.agent.draw_noise(len(obs), omega_s)
+    noise, next_noise = sac.draw_noise(self.agent, len(obs), omega_s)
     if self.worker is not None:
       self.worker.stage(obs, noise, reward, next_obs, discount, next_noise)
     self._prepared = (obs, action, reward, next_obs, discount, noise, next_noise, omega_s)

@@ -32,6 +32,22 @@ class ProgressLine:
       self.stream.write('\n')
 
 
+class Clock:
+  """A run's wall time: seconds over every resumed part (`wall_s`), and the steps and seconds
+  of this process (`since_start`), which give the progress line its rate."""
+
+  def __init__(self, wall_before, step):
+    """`wall_before`: seconds of the run before this process; `step`: the step it starts at."""
+    self.wall_before, self.first_step, self.start = wall_before, step, time.time()
+
+  def wall_s(self):
+    return self.wall_before + time.time() - self.start
+
+  def since_start(self, step):
+    """(steps, wall seconds) since this process started, at `step`."""
+    return step - self.first_step, time.time() - self.start
+
+
 def format_duration(seconds):
   """'1h02m03s' from seconds."""
   seconds = int(seconds)

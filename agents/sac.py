@@ -167,6 +167,8 @@ class SAC:
 
   def __init__(self, obs_size, action_size, config=Config(), mirror=None):
     """Args: `mirror` = (observation permutation, action permutation), needed for symmetry."""
+    if config.symmetry_loss_weight and mirror is None:
+      raise ValueError('the symmetry loss needs the mirror permutations')
     self.config = config
     self.actor = Actor(obs_size, action_size, config.hidden)
     self.critic = TwinQ(obs_size, action_size, config.hidden)
@@ -182,14 +184,10 @@ class SAC:
         (self.params.data.numel() - self._actor_size, config.critic_lr)])
     self.log_alpha = torch.tensor([math.log(config.alpha)])
     self.alpha_optimizer = Adam(self.log_alpha, config.alpha_lr) if config.autotune else None
-    self.target_entropy = -float(action_size)
-    if mirror is not None:
-      mirror = tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror)
-    self.mirror = mirror
+    self.target_entropy = -float(action_size)  # −|A|
+    self.mirror = mirror and tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror)
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     self.obs_size, self.action_size = obs_size, action_size
-    if config.symmetry_loss_weight and mirror is None:
-      raise ValueError('the symmetry loss needs the mirror permutations')
 
   @property
   def actor_parameters(self):
@@ -197,19 +195,16 @@ class SAC:
     return self.params.data[:self._actor_size]
 
   @property
-  def alpha(self):
+  def alpha(self):  # the temperature α, a 0-d tensor
     return self.log_alpha.exp()[0]
 
   @torch.no_grad()
   def update(self, obs, action, reward, next_obs, discount):
-    """One SAC update (Haarnoja et al., 2018, Alg. 1) on a batch; returns its metrics.
-
-    Both losses are taken at the same θ, then one Adam step of critics and actor (and α),
-    then the Polyak average of the target critics. `agents.actor_worker.Updates` runs the
-    same functions, split over two processes.
-    """
+    """One SAC update (Haarnoja et al., 2018, Alg. 1) on a batch: both losses' gradients at the
+    same θ, then `step`. Returns its metrics. `agents.actor_worker.Updates` runs the same
+    functions, split over two processes."""
     omega_s = self.symmetry_loss_weight
-    noise, next_noise = self.draw_noise(len(obs), omega_s)
+    noise, next_noise = draw_noise(self, len(obs), omega_s)
     return self.step(*self.gradients(obs, action, reward, next_obs, discount, noise, next_noise,
                                      float(self.alpha), omega_s))
 
@@ -224,15 +219,6 @@ class SAC:
     critic_loss, q = critic_gradients(self, obs, action, target)
     return critic_loss, actor_loss, q, log_prob
 
-  def draw_noise(self, batch, omega_s):
-    """(ε for ã ~ π(·|s), ε' for a' ~ π(·|s')), standard normal (batch, action_size) each, in
-    one draw from torch's global stream. With the mirror loss (ω_s > 0) the draw also covers
-    the Ψ_o(s) rows, which use no noise, so that the stream does not depend on where an
-    update's parts run."""
-    n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
-    noise = torch.randn(n_policy + batch, self.action_size)
-    return noise[:batch], noise[n_policy:]
-
   @torch.no_grad()
   def step(self, critic_loss, actor_loss, q, log_prob):
     """Applies the gradients in `self.params.grad`: one Adam step of critics and actor (and
@@ -244,28 +230,32 @@ class SAC:
     return {'critic_loss': critic_loss, 'actor_loss': actor_loss, 'q': q.mean(),
             'entropy': -log_prob.mean()}
 
+  def _stateful(self):  # the parts with a state_dict; α's optimiser only when α is tuned
+    tuned = ('alpha_optimizer',) if self.alpha_optimizer is not None else ()
+    return ('actor', 'critic', 'critic_target', 'optimizer') + tuned
+
   def state_dict(self):
-    state = {
-        'actor': self.actor.state_dict(), 'critic': self.critic.state_dict(),
-        'critic_target': self.critic_target.state_dict(),
-        'optimizer': self.optimizer.state_dict(), 'log_alpha': self.log_alpha.clone(),
-    }
-    if self.alpha_optimizer is not None:
-      state['alpha_optimizer'] = self.alpha_optimizer.state_dict()
-    return state
+    return {**{name: getattr(self, name).state_dict() for name in self._stateful()},
+            'log_alpha': self.log_alpha.clone()}
 
   def load_state_dict(self, state):
-    self.actor.load_state_dict(state['actor'])
-    self.critic.load_state_dict(state['critic'])
-    self.critic_target.load_state_dict(state['critic_target'])
-    self.optimizer.load_state_dict(state['optimizer'])
+    for name in self._stateful():
+      getattr(self, name).load_state_dict(state[name])
     self.log_alpha.copy_(state['log_alpha'].reshape(1))
-    if self.alpha_optimizer is not None:
-      self.alpha_optimizer.load_state_dict(state['alpha_optimizer'])
 
 
 # The update's parts, as functions of the learner `agent` (a `SAC`). `SAC.update` runs them in
 # one process; `agents.actor_worker.Updates` runs the TD target and the actor's part in another.
+
+
+def draw_noise(agent, batch, omega_s):
+  """(ε for ã ~ π(·|s), ε' for a' ~ π(·|s')), standard normal (batch, action_size) each, in
+  one draw from torch's global stream. With the mirror loss (ω_s > 0) the draw also covers the
+  Ψ_o(s) rows, which use no noise, so that the stream does not depend on where an update's
+  parts run."""
+  n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
+  noise = torch.randn(n_policy + batch, agent.action_size)
+  return noise[:batch], noise[n_policy:]
 
 
 def policy_outputs(actor, obs, noise):

@@ -29,7 +29,7 @@ from agents import checkpoint, csvfile, evaluation, malloc, options, policy
 from agents.actor_worker import ActorWorker, Updates
 from agents.collector import Collector, CollectorProcess, unpack
 from agents.experiments import gate
-from agents.progress import ProgressLine, training_status
+from agents.progress import Clock, ProgressLine, training_status
 from agents.replay import Replay
 from agents.sac import SAC, Config
 from biped_suite import curriculum, suite
@@ -41,6 +41,8 @@ EVAL_COMMANDS = (0.0, 1.0, 2.5)
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
+TENSORBOARD_FIELDS = ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha',
+                      'critic_loss', 'actor_loss', 'q', 'entropy')
 EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'episode_return',
                'gate', 'time_to_gate_steps', 'time_to_gate_s')
 BEST = 'best.safetensors'  # the first evaluated actor that passes the gate
@@ -106,6 +108,21 @@ def train(args):
   return run.agent
 
 
+def build(args):
+  """Sets torch's threads and seed, then builds the run's curriculum, agent, replay and
+  recorded config, restored from the checkpoint on --resume. Returns them and the
+  checkpoint's state ({} for a new run)."""
+  os.makedirs(args.workdir, exist_ok=True)
+  torch.set_num_threads(args.threads)
+  malloc.keep_freed_memory()
+  torch.manual_seed(args.seed)
+  schedule, agent = build_curriculum(args), build_agent(args)
+  replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
+  run_config = json.loads(json.dumps({  # as it reads back from a checkpoint
+      **args.recorded(), 'phases': [dataclasses.asdict(p) for p in schedule.phases]}))
+  return schedule, agent, replay, run_config, restore(args, agent, replay, run_config) or {}
+
+
 def build_agent(args):
   """The SAC learner of `args`, with the biped's mirror maps."""
   config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
@@ -145,14 +162,24 @@ def restore(args, agent, replay, run_config):
   return state
 
 
+def warm_up(args, step, replay_size, restored):
+  """(refill_until, uniform_until): the steps until which the replay fills without updates,
+  and until which the actions are uniformly random.
+
+  A fresh run takes --learning_starts random actions; a lost replay is refilled. A run that
+  starts from trained networks fills its replay with the policy's actions, or learns at once
+  from the replay it found beside them.
+  """
+  refill_until = max(step, args.learning_starts) if replay_size else step + args.learning_starts
+  if args.init_from and replay_size and not restored:
+    refill_until = step
+  return refill_until, 0 if args.init_from else refill_until
+
+
 class Stepper:
   """The environment side of the loop: requests each step from the collector, adds its
-  transition to the replay, and prepares the update on a new batch once learning starts.
-
-  Random actions until --learning_starts, as a fresh run has; a lost replay is refilled. A
-  run that starts from trained networks fills its replay with the policy's actions, or learns
-  at once from the replay it found beside them.
-  """
+  transition to the replay, and prepares the update on a new batch once learning starts
+  (`warm_up`)."""
 
   def __init__(self, args, agent, replay, state, step):
     """The collector of `args` (restored from the checkpoint `state`, if any), and `agent`'s
@@ -170,22 +197,40 @@ class Stepper:
       self.close()
       raise
     self.replay, self.agent, self.batch_size = replay, agent, args.batch_size
-    self.refill_until = (max(step, args.learning_starts) if len(replay)
-                         else step + args.learning_starts)
-    if args.init_from and len(replay) and not state:
-      self.refill_until = step
-    self.uniform_until = 0 if args.init_from else self.refill_until
+    self.symmetry_loss = args.symmetry == 'loss'
+    self.refill_until, self.uniform_until = warm_up(args, step, len(replay), bool(state))
     self.ahead = None  # step t + 1's `take`, run during update t
 
-  def request(self, step):
-    """Asks for the step after `step`, with the current actor or uniformly random."""
-    self.collector.request(step < self.uniform_until, self.agent.actor_parameters)
+  def set_phase(self, phase):
+    """The curriculum phase of the next episodes: its reward weights, ω_v range and ω_s."""
+    self.collector.set_phase(phase)
+    self.agent.symmetry_loss_weight = phase.weights.omega_s if self.symmetry_loss else 0.0
 
   def start_episode(self, step):
     self.collector.reset()
-    self.request(step)
+    self._request(step)
 
-  def take(self, step):
+  def advance(self, step, total):
+    """Takes the step after `step` and runs its update, if learning has started. The actor
+    worker starts on update t while step t + 1 runs on the actor before update t, unless the
+    episode or the run ends. Returns (transition, the update's metrics or None)."""
+    transition, updating = self._take(step)
+    step += 1
+    if updating:
+      self.updates.start()
+    stepping = not transition[-1] and step < total
+    if stepping:
+      self._request(step)
+    if not updating:
+      return transition, None
+    return transition, self.updates.finish(
+        meanwhile=(lambda: self._take_ahead(step)) if stepping else None)
+
+  def _request(self, step):
+    """Asks for the step after `step`, with the current actor or uniformly random."""
+    self.collector.request(step < self.uniform_until, self.agent.actor_parameters)
+
+  def _take(self, step):
     """(transition, whether its update is prepared) of the step after `step`: the one taken
     ahead, if any, else the one requested."""
     if self.ahead is not None:
@@ -198,9 +243,9 @@ class Stepper:
       self.updates.prepare(*self.replay.sample(self.batch_size))
     return transition, updating
 
-  def take_ahead(self, step):
-    """`take(step)` now, while an update is in flight; the next `take` returns it."""
-    self.ahead = self.take(step)
+  def _take_ahead(self, step):
+    """`_take(step)` now, while an update is in flight; the next `_take` returns it."""
+    self.ahead = self._take(step)
 
   def close(self):
     try:
@@ -238,25 +283,15 @@ class Run:
 
   def __init__(self, args):
     self.args = args
-    os.makedirs(args.workdir, exist_ok=True)
-    torch.set_num_threads(args.threads)
-    malloc.keep_freed_memory()
-    torch.manual_seed(args.seed)
-    self.schedule = build_curriculum(args)
-    self.agent = build_agent(args)
-    replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
-    self.run_config = json.loads(json.dumps({  # as it reads back from a checkpoint
-        **args.recorded(), 'phases': [dataclasses.asdict(p) for p in self.schedule.phases]}))
-    state = restore(args, self.agent, replay, self.run_config) or {}
+    self.schedule, self.agent, replay, self.run_config, state = build(args)
+    self.scale_to = args.total_steps if args.curriculum == 'scaled' else None
     self.step, self.episode = state.get('step', 0), state.get('episode', 0)
-    self.wall_before = state.get('wall_s', 0.0)
     self.last_eval = state.get('last_eval', self.step)
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
     self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
-    self.start = time.time()  # wall time counts the start of the second processes
+    self.clock = Clock(state.get('wall_s', 0.0), self.step)  # counts the processes' start
     self.stepper = Stepper(args, self.agent, replay, state, self.step)
-    self.updates = self.stepper.updates
-    self.first_step = self.last_checkpoint = self.step
+    self.last_checkpoint = self.step
     self.phase, self.last_return = None, None
     self.progress = ProgressLine(args.progress_every)
 
@@ -267,17 +302,10 @@ class Run:
     stepper.start_episode(self.step)
     episode, metrics = EpisodeStats(), {}
     while self.step < total:
-      (obs, _, reward, next_obs, discount, last), updating = stepper.take(self.step)
+      (obs, _, reward, next_obs, discount, last), update = stepper.advance(self.step, total)
       self.step += 1
-      if updating:  # the actor worker starts on update t ...
-        self.updates.start()
-      stepping = not last and self.step < total
-      if stepping:  # ... while step t + 1 runs, on the actor before update t
-        stepper.request(self.step)
-      if updating:
-        metrics = self.updates.finish(
-            meanwhile=(lambda: stepper.take_ahead(self.step)) if stepping else None)
-      episode.add(reward, next_obs, updating)
+      metrics = update or metrics
+      episode.add(reward, next_obs, update is not None)
       if last:
         self._log_episode(episode, float(obs[-1]), discount, metrics)
         episode = EpisodeStats()
@@ -288,61 +316,42 @@ class Run:
         stepper.start_episode(self.step)
       self.progress.show(self._progress_text, force=self.step >= total)
 
-  def wall_s(self):
-    """Seconds of training, over every resumed part of the run."""
-    return self.wall_before + time.time() - self.start
-
   def _enter_phase(self):
-    """The curriculum phase at this step (its reward weights, ω_v range and ω_s), for the
-    next episode."""
-    scale_to = self.args.total_steps if self.args.curriculum == 'scaled' else None
-    phase = self.schedule.phase_at(self.step, scale_to)
-    if phase == self.phase:
-      return
-    if self.phase is not None:
-      logging.info('step %d: %s -> %s', self.step, self.phase.name, phase.name)
-    self.phase = phase
-    self.stepper.collector.set_phase(phase)
-    self.agent.symmetry_loss_weight = (phase.weights.omega_s if self.args.symmetry == 'loss'
-                                       else 0.0)
+    """The curriculum phase at this step, for the next episode."""
+    phase = self.schedule.phase_at(self.step, self.scale_to)
+    if phase != self.phase:
+      if self.phase is not None:
+        logging.info('step %d: %s -> %s', self.step, self.phase.name, phase.name)
+      self.phase = phase
+      self.stepper.set_phase(phase)
 
   def _log_episode(self, episode, omega_v, discount, metrics):
     self.episode += 1
     row = dict(step=self.step, phase=self.phase.name, episode=self.episode, omega_v=omega_v,
                **episode.row(), fell=int(discount == 0), alpha=float(self.agent.alpha),
-               wall_s=self.wall_s(), **{k: float(v) for k, v in metrics.items()})
-    self.files.log_episode(row, ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha',
-                                 *metrics))
+               wall_s=self.clock.wall_s(), **{k: float(v) for k, v in metrics.items()})
+    self.files.log_episode(row)
     self.last_return = episode.episode_return
 
   def _evaluate_and_checkpoint(self):
     """At an episode end, or the run's end: evaluates and checkpoints when they are due."""
-    if self._due(self.last_eval, self.args.eval_every):
+    final = self.step >= self.args.total_steps
+    if due(self.step, self.last_eval, self.args.eval_every, final):
       self.time_to_gate = evaluate_and_gate(self.agent, self.args, self.run_config, self.step,
-                                            self.phase.name, self.time_to_gate, self.wall_s(),
+                                            self.phase.name, self.time_to_gate, self.clock.wall_s(),
                                             self.files.eval_log)
       self.last_eval = self.step
-    if self._due(self.last_checkpoint, self.args.checkpoint_every):
-      self._save_checkpoint()
+    if due(self.step, self.last_checkpoint, self.args.checkpoint_every, final):
+      self.files.save_checkpoint(self.stepper.replay, self.agent.actor, {
+          'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
+          'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
+          'wall_s': self.clock.wall_s(), 'config': self.run_config,
+          'torch_rng': torch.get_rng_state(), **self.stepper.collector.state()})
       self.last_checkpoint = self.step
-
-  def _due(self, last, every):
-    """Whether an evaluation or checkpoint last made at step `last` is due again: `every`
-    steps later, or at the run's end."""
-    final = self.step >= self.args.total_steps
-    return self.step - last >= every or (final and last < self.step)
-
-  def _save_checkpoint(self):
-    self.files.save_checkpoint(self.stepper.replay, self.agent.actor, {
-        'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
-        'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
-        'wall_s': self.wall_s(), 'config': self.run_config,
-        'torch_rng': torch.get_rng_state(), **self.stepper.collector.state()})
 
   def _progress_text(self):
     return training_status(self.step, self.args.total_steps, self.phase.name, self.episode,
-                           self.last_return, self.step - self.first_step,
-                           time.time() - self.start)
+                           self.last_return, *self.clock.since_start(self.step))
 
   def close(self):
     self.stepper.close()
@@ -363,12 +372,13 @@ class RunFiles:
     self.eval_log = csvfile.Log(os.path.join(workdir, 'eval.csv'), EVAL_FIELDS, keep_until_step)
     self.writer = _tensorboard(workdir)
 
-  def log_episode(self, row, scalars):
-    """Appends `row` to log.csv, and its `scalars` to TensorBoard."""
+  def log_episode(self, row):
+    """Appends `row` to log.csv, and its TENSORBOARD_FIELDS to TensorBoard."""
     self.log.write(row)
     if self.writer is not None:
-      for key in scalars:
-        self.writer.add_scalar(key, row[key], row['step'])
+      for key in TENSORBOARD_FIELDS:
+        if key in row:  # the update's metrics, once learning has started
+          self.writer.add_scalar(key, row[key], row['step'])
 
   def save_checkpoint(self, replay, actor, state):
     """The replay (first), the checkpoint `state`, then the actor's policy file."""
@@ -380,6 +390,12 @@ class RunFiles:
   def close(self):
     if self.writer is not None:
       self.writer.close()
+
+
+def due(step, last, every, final):
+  """Whether an evaluation or checkpoint last made at step `last` is due at `step`: `every`
+  steps later, or at the run's end (`final`)."""
+  return step - last >= every or (final and last < step)
 
 
 def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, wall_s,

@@ -1,8 +1,9 @@
 """The progress line: throttled, and its text built only when it is written."""
 
 import io
+import time
 
-from agents.progress import ProgressLine, format_duration, training_status
+from agents.progress import Clock, ProgressLine, format_duration, training_status
 
 
 def test_progress_line_writes_at_most_every_interval_and_builds_text_lazily():
@@ -32,3 +33,12 @@ def test_training_status_shows_no_return_before_an_episode_ends_and_no_eta_befor
 
 def test_format_duration():
   assert format_duration(3723.9) == '1h02m03s'
+
+
+def test_clock_counts_the_run_before_this_process_and_rates_only_this_process(monkeypatch):
+  now = [1000.0]
+  monkeypatch.setattr(time, 'time', lambda: now[0])
+  clock = Clock(wall_before=50.0, step=300)
+  now[0] += 4.0
+  assert clock.wall_s() == 54.0
+  assert clock.since_start(700) == (400, 4.0)

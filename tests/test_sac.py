@@ -30,7 +30,7 @@ def batch(n=32, seed=0):
 def gradients(agent, obs, action, reward, next_obs, discount):
   """`SAC.gradients` with noise drawn as `SAC.update` draws it."""
   omega_s = agent.symmetry_loss_weight
-  noise = agent.draw_noise(len(obs), omega_s)
+  noise = sac.draw_noise(agent, len(obs), omega_s)
   return agent.gradients(obs, action, reward, next_obs, discount, *noise, float(agent.alpha),
                          omega_s)
 

@@ -515,3 +515,15 @@ def test_flags_set_in_code_override_the_recipe():
   values.forward_threshold = 0.0
   assert options.from_flags(values).forward_threshold == 0.0
   assert options.from_flags(values).initial_speed == 0.5   # the recipe's, not given
+
+
+@pytest.mark.parametrize('step, replay_size, restored, init_from, expected', [
+    (0, 0, False, None, (100, 100)),        # a fresh run: random actions, then learning
+    (200, 0, True, None, (300, 300)),       # resumed without its replay: refilled at random
+    (200, 5000, True, None, (200, 200)),    # resumed with its replay: learning at once
+    (0, 0, False, 'ckpt', (100, 0)),        # trained networks, no replay: the policy fills it
+    (0, 5000, False, 'ckpt', (0, 0)),       # trained networks and their replay: learning at once
+])
+def test_warm_up_before_learning(step, replay_size, restored, init_from, expected):
+  args = options.RunOptions(learning_starts=100, init_from=init_from)
+  assert train.warm_up(args, step, replay_size, restored) == expected
