@@ -18,9 +18,11 @@ round trip costs ~76 µs on these machines (BUILD_NOTES, session 4). A side that
 `SPIN_S` blocks, so the worker sleeps while the trainer evaluates or writes a checkpoint.
 """
 
+import dataclasses
 import os
 import time
 import traceback
+from typing import Optional
 
 import torch
 import torch.multiprocessing
@@ -122,16 +124,11 @@ class ActorWorker:
   """
 
   def __init__(self, agent):
-    agent.params.data.share_memory_()  # in place: the networks' views follow
-    agent.params.grad.share_memory_()
-    agent.target_params.data.share_memory_()
     self._shared = _SharedJobs(agent.config.batch_size, agent.obs_size, agent.action_size)
     self._process = _Process(agent, self._shared)
-    self._rows = 0         # of the job in flight; 0 when none
+    self._job = None       # the job in flight, a `_Job`
     self._staged = 0       # rows of the staged job; 0 when none
     self._slot = 0         # where the next job is staged
-    self._target = None    # its target, once taken
-    self._target_here = False  # whether this side claimed it
     try:
       self._take()         # the worker is ready
     except BaseException:
@@ -151,48 +148,47 @@ class ActorWorker:
     """Starts the staged job: `td_target(reward, next_obs, discount, next_noise, alpha)`, then
     `actor_gradients(obs, noise, alpha, symmetry_loss_weight)`, there."""
     self._process.raise_failure()
-    if self._rows:
+    if self._job is not None:
       raise RuntimeError('start() while a job is in flight')
     if not self._staged:
       raise RuntimeError('start() without stage()')
     self._shared.inputs.numpy()[:] = self._staged, alpha, symmetry_loss_weight, self._slot
-    self._rows, self._staged, self._slot = self._staged, 0, 1 - self._slot
+    self._job, self._staged, self._slot = _Job(self._staged), 0, 1 - self._slot
     self._process.claim.release()
     self._process.go.release()
 
   def target(self, compute_here):
     """The TD target (rows,) of the job in flight: the worker's once it is in, or
     `compute_here()` if the worker has not begun it."""
-    if not self._rows:
+    job = self._job
+    if job is None:
       raise RuntimeError('target() without a start()')
-    if self._target is None:
+    if job.target is None:
       if self._process.claim.acquire(False):
-        self._target_here = True
-        self._target = compute_here()
+        job.target_here = True
+        job.target = compute_here()
       else:
         self._take()
-        self._target = self._shared.outputs['target'][:self._rows].clone()
-    return self._target
+        job.target = self._shared.outputs['target'][:job.rows].clone()
+    return job.target
 
   def result(self):
     """(actor loss, log π(ã|s)) of the job in flight, once the actor's gradients are in."""
-    if self._target is None:
+    if self._job is None or self._job.target is None:
       raise RuntimeError('result() before target()')
     self._take()
-    rows, self._rows, self._target, self._target_here = self._rows, 0, None, False
+    rows, self._job = self._job.rows, None
     outputs = self._shared.outputs
     return outputs['actor_loss'][0].clone(), outputs['log_prob'][:rows].clone()
 
   def abandon(self):
     """Waits out the job in flight, if any, and drops it: for a caller whose own part failed."""
-    if not self._rows:
+    job, self._job = self._job, None
+    if job is None:
       return
     # The worker releases `done` twice when it computes the target, once when it does not.
-    claimed = (self._target is not None or self._target_here
-               or self._process.claim.acquire(False))
-    releases = 1 if claimed else 2
-    self._rows, self._target, self._target_here = 0, None, False
-    for _ in range(releases):
+    claimed = job.target is not None or job.target_here or self._process.claim.acquire(False)
+    for _ in range(1 if claimed else 2):
       self._take()
 
   def close(self):
@@ -204,8 +200,16 @@ class ActorWorker:
     try:
       self._process.take()
     except RuntimeError:
-      self._rows, self._target, self._target_here = 0, None, False
+      self._job = None
       raise
+
+
+@dataclasses.dataclass
+class _Job:
+  """A job in flight: its rows, its TD target once taken, and whether this side claimed it."""
+  rows: int
+  target: Optional[torch.Tensor] = None
+  target_here: bool = False
 
 
 class _Process:
@@ -216,6 +220,8 @@ class _Process:
   """
 
   def __init__(self, agent, shared):
+    for tensor in (agent.params.data, agent.params.grad, agent.target_params.data):
+      tensor.share_memory_()  # in place: the networks' views follow
     self.shared = shared
     self.status = torch.zeros(1, dtype=torch.int64).share_memory_()
     context = torch.multiprocessing.get_context('spawn')
