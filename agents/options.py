@@ -96,19 +96,7 @@ class RunOptions:
 
   def __post_init__(self):
     for field in dataclasses.fields(self):
-      value = getattr(self, field.name)
-      choices = field.metadata['choices']
-      if choices and value not in choices:
-        raise ValueError(f'{field.name} must be one of {choices}, got {value!r}')
-      if field.type is tuple:  # a range: () or two numbers low <= high
-        try:
-          value = tuple(float(v) for v in value)
-        except (TypeError, ValueError):
-          value = None
-        if value is None or value and (len(value) != 2 or value[0] > value[1]):
-          raise ValueError(f'{field.name} is two numbers low,high with low <= high; '
-                           f'got {getattr(self, field.name)!r}')
-        object.__setattr__(self, field.name, value)
+      object.__setattr__(self, field.name, _checked(field, getattr(self, field.name)))
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""
@@ -119,6 +107,23 @@ class RunOptions:
   def task_options(self):
     """The task options of every environment of the run (`TASK_OPTIONS`)."""
     return {name: getattr(self, name) for name in TASK_OPTIONS}
+
+
+def _checked(field, value):
+  """`value` of a `RunOptions` field, checked: one of its choices, and a range () or two numbers
+  low <= high, as a tuple of floats. Raises ValueError naming the option."""
+  choices = field.metadata['choices']
+  if choices and value not in choices:
+    raise ValueError(f'{field.name} must be one of {choices}, got {value!r}')
+  if field.type is not tuple:
+    return value
+  try:
+    numbers = tuple(float(v) for v in value)
+  except (TypeError, ValueError):
+    numbers = None
+  if numbers is None or numbers and (len(numbers) != 2 or numbers[0] > numbers[1]):
+    raise ValueError(f'{field.name} is two numbers low,high with low <= high; got {value!r}')
+  return numbers
 
 
 FIELDS = {field.name: field for field in dataclasses.fields(RunOptions)}
