@@ -14,8 +14,9 @@ semaphore goes to whichever side tries first. The numbers are those of `SAC.upda
 bit (`tests/test_actor_worker.py`); the work is only spread over two cores.
 
 Hand-offs are POSIX semaphores, tried in a spin before blocking: a try is ~1 µs, where a pipe's
-round trip costs ~76 µs on these machines (BUILD_NOTES, session 4). A side that has waited
-`SPIN_S` blocks, so the worker sleeps while the trainer evaluates or writes a checkpoint.
+round trip costs ~76 µs on a 2-core Xeon CPU (BUILD_NOTES, *the update on both cores*). A side
+that has waited `SPIN_S` blocks, so the worker sleeps while the trainer evaluates or writes a
+checkpoint.
 """
 
 import dataclasses

@@ -42,7 +42,8 @@ class ActorCopy:
   """The actor's distribution in numpy, on a copy of the learner's flat actor parameters.
 
   For the one or two rows of an environment step, numpy's per-operation cost is a fifth of
-  torch's: 25–32 µs against 152–172 µs for the action and f_sym (BUILD_NOTES, session 5).
+  torch's: 25–32 µs against 152–172 µs for the action and f_sym (BUILD_NOTES, *the
+  environment step's actor in numpy*).
   The layout is `Actor`'s: per layer, the weight (outputs, inputs), then the bias.
   """
 
