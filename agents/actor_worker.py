@@ -216,8 +216,10 @@ class _Job:
 class _Process:
   """The worker process of an `ActorWorker`, its semaphores, and its failure, once it failed.
 
-  `go` starts a job; `claim` is the right to compute its target; `done` is released when the
-  worker's target is in and when the actor's gradients are.
+  Before the process starts, the agent's flat parameters, gradients and target parameters move
+  to shared memory, in place, so that both sides work on one copy. `go` starts a job; `claim`
+  is the right to compute its target; `done` is released when the worker's target is in and
+  when the actor's gradients are.
   """
 
   def __init__(self, agent, shared):

@@ -110,8 +110,9 @@ class RunOptions:
 
 
 def _checked(field, value):
-  """`value` of a `RunOptions` field, checked: one of its choices, and a range () or two numbers
-  low <= high, as a tuple of floats. Raises ValueError naming the option."""
+  """`value` of a `RunOptions` field, checked: one of its choices, if it has them; for a tuple
+  field, a range () or two numbers low <= high, as a tuple of floats. Raises ValueError naming
+  the option."""
   choices = field.metadata['choices']
   if choices and value not in choices:
     raise ValueError(f'{field.name} must be one of {choices}, got {value!r}')

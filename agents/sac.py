@@ -185,7 +185,8 @@ class SAC:
     self.log_alpha = torch.tensor([math.log(config.alpha)])
     self.alpha_optimizer = Adam(self.log_alpha, config.alpha_lr) if config.autotune else None
     self.target_entropy = -float(action_size)  # −|A|
-    self.mirror = mirror and tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror)
+    self.mirror = (None if mirror is None else
+                   tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror))
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     self.obs_size, self.action_size = obs_size, action_size
 

@@ -41,8 +41,8 @@ EVAL_COMMANDS = (0.0, 1.0, 2.5)
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
-TENSORBOARD_FIELDS = ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha',
-                      'critic_loss', 'actor_loss', 'q', 'entropy')
+EPISODE_SCALARS = ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha')  # and the
+# update's metrics: what TensorBoard gets of each log.csv row
 EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'episode_return',
                'gate', 'time_to_gate_steps', 'time_to_gate_s')
 BEST = 'best.safetensors'  # the first evaluated actor that passes the gate
@@ -199,7 +199,7 @@ class Stepper:
     self.replay, self.agent, self.batch_size = replay, agent, args.batch_size
     self.symmetry_loss = args.symmetry == 'loss'
     self.refill_until, self.uniform_until = warm_up(args, step, len(replay), bool(state))
-    self.ahead = None  # step t + 1's `take`, run during update t
+    self.ahead = None  # step t + 1's `_take`, run during update t
 
   def set_phase(self, phase):
     """The curriculum phase of the next episodes: its reward weights, ω_v range and ω_s."""
@@ -211,14 +211,16 @@ class Stepper:
     self._request(step)
 
   def advance(self, step, total):
-    """Takes the step after `step` and runs its update, if learning has started. The actor
-    worker starts on update t while step t + 1 runs on the actor before update t, unless the
-    episode or the run ends. Returns (transition, the update's metrics or None)."""
+    """Takes step t, the one after `step`, and runs its update t once learning has started.
+    Unless the episode or the run ends, it requests step t + 1 (acted on with the parameters
+    before update t) and takes it while update t finishes. Returns (transition, the update's
+    metrics or None)."""
     transition, updating = self._take(step)
     step += 1
     if updating:
       self.updates.start()
-    stepping = not transition[-1] and step < total
+    last = transition[-1]
+    stepping = not last and step < total
     if stepping:
       self._request(step)
     if not updating:
@@ -289,8 +291,12 @@ class Run:
     self.last_eval = state.get('last_eval', self.step)
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
     self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
-    self.clock = Clock(state.get('wall_s', 0.0), self.step)  # counts the processes' start
-    self.stepper = Stepper(args, self.agent, replay, state, self.step)
+    self.clock = Clock(state.get('wall_s', 0.0), self.step)  # before the second processes start
+    try:
+      self.stepper = Stepper(args, self.agent, replay, state, self.step)
+    except BaseException:
+      self.files.close()
+      raise
     self.last_checkpoint = self.step
     self.phase, self.last_return = None, None
     self.progress = ProgressLine(args.progress_every)
@@ -304,7 +310,7 @@ class Run:
     while self.step < total:
       (obs, _, reward, next_obs, discount, last), update = stepper.advance(self.step, total)
       self.step += 1
-      metrics = update or metrics
+      metrics = metrics if update is None else update
       episode.add(reward, next_obs, update is not None)
       if last:
         self._log_episode(episode, float(obs[-1]), discount, metrics)
@@ -330,7 +336,7 @@ class Run:
     row = dict(step=self.step, phase=self.phase.name, episode=self.episode, omega_v=omega_v,
                **episode.row(), fell=int(discount == 0), alpha=float(self.agent.alpha),
                wall_s=self.clock.wall_s(), **{k: float(v) for k, v in metrics.items()})
-    self.files.log_episode(row)
+    self.files.log_episode(row, (*EPISODE_SCALARS, *metrics))
     self.last_return = episode.episode_return
 
   def _evaluate_and_checkpoint(self):
@@ -372,13 +378,12 @@ class RunFiles:
     self.eval_log = csvfile.Log(os.path.join(workdir, 'eval.csv'), EVAL_FIELDS, keep_until_step)
     self.writer = _tensorboard(workdir)
 
-  def log_episode(self, row):
-    """Appends `row` to log.csv, and its TENSORBOARD_FIELDS to TensorBoard."""
+  def log_episode(self, row, scalars):
+    """Appends `row` to log.csv, and its `scalars` to TensorBoard."""
     self.log.write(row)
     if self.writer is not None:
-      for key in TENSORBOARD_FIELDS:
-        if key in row:  # the update's metrics, once learning has started
-          self.writer.add_scalar(key, row[key], row['step'])
+      for key in scalars:
+        self.writer.add_scalar(key, row[key], row['step'])
 
   def save_checkpoint(self, replay, actor, state):
     """The replay (first), the checkpoint `state`, then the actor's policy file."""

@@ -275,3 +275,24 @@ def test_replay_load_recent_keeps_the_newest_transitions_in_order(added):
     target.add(torch.tensor([9]), torch.tensor([0.0]), 9.0, torch.tensor([10]), 1.0)
     expected = (kept + [9])[-capacity:]
     assert sorted(target.reward[:len(target)].tolist()) == sorted(float(i) for i in expected)
+
+
+@pytest.mark.parametrize('autotune', [False, True])
+def test_a_restored_agent_continues_exactly_as_the_original(autotune):
+  torch.manual_seed(0)
+  config = Config(autotune=autotune)
+  original = SAC(OBS, ACT, config)
+  for _ in range(3):
+    original.update(*batch())
+  state = original.state_dict()
+  expected = {'actor', 'critic', 'critic_target', 'optimizer', 'log_alpha'}
+  assert set(state) == expected | ({'alpha_optimizer'} if autotune else set())
+  restored = SAC(OBS, ACT, config)
+  restored.load_state_dict(copy.deepcopy(state))
+  data = batch()
+  for agent in (original, restored):
+    torch.manual_seed(1)
+    agent.update(*data)
+  assert torch.equal(original.params.data, restored.params.data)
+  assert torch.equal(original.target_params.data, restored.target_params.data)
+  assert torch.equal(original.log_alpha, restored.log_alpha)

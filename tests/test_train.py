@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -523,7 +524,28 @@ def test_flags_set_in_code_override_the_recipe():
     (200, 5000, True, None, (200, 200)),    # resumed with its replay: learning at once
     (0, 0, False, 'ckpt', (100, 0)),        # trained networks, no replay: the policy fills it
     (0, 5000, False, 'ckpt', (0, 0)),       # trained networks and their replay: learning at once
+    (200, 5000, True, 'ckpt', (200, 0)),    # such a run resumed with its replay
 ])
 def test_warm_up_before_learning(step, replay_size, restored, init_from, expected):
   args = options.RunOptions(learning_starts=100, init_from=init_from)
   assert train.warm_up(args, step, replay_size, restored) == expected
+
+
+@pytest.mark.parametrize('step, last, final, expected', [
+    (250, 150, False, True),    # `every` (100) steps after the last
+    (249, 150, False, False),
+    (249, 150, True, True),     # the run's end, with steps since the last
+    (249, 249, True, False),    # the run's end, just made
+])
+def test_due_every_so_many_steps_and_at_the_end(step, last, final, expected):
+  assert train.due(step, last, 100, final) == expected
+
+
+def test_a_run_whose_second_processes_fail_to_start_closes_its_files(tmp_path, monkeypatch):
+  closed = []
+  close = train.RunFiles.close
+  monkeypatch.setattr(train.RunFiles, 'close', lambda files: closed.append(1) or close(files))
+  monkeypatch.setattr(train, 'Stepper', mock.Mock(side_effect=RuntimeError('no worker')))
+  with pytest.raises(RuntimeError, match='no worker'):
+    train.train(options.RunOptions(workdir=str(tmp_path), **FAST))
+  assert closed == [1]
