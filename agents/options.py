@@ -9,6 +9,8 @@ paper's literal reading (§2.3, Table 2); a recipe (`RECIPES`) is a set of chang
 import dataclasses
 from typing import Optional
 
+from biped_suite.commands import RAMP_DURATION, SWITCH_WINDOW
+
 # What a field is for (its `group` metadata):
 RESULT = 'result'  # defines the run: recorded, and a resumed run must have the same value
 SPEED = 'speed'    # how the run is computed, not what: recorded, may change on resume
@@ -56,6 +58,10 @@ class RunOptions:
   low_command_probability: float = option(
       0.0, 'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
       '(0: the paper).')
+  command_switch_probability: float = option(
+      0.0, f'Share of episodes whose ω_v changes once: at a time drawn from {SWITCH_WINDOW[0]:g}–'
+      f'{SWITCH_WINDOW[1]:g} s it ramps over {RAMP_DURATION:g} s to a second draw (0: the paper, '
+      'one command per episode).')
   init_from: Optional[str] = option(
       None, 'A checkpoint.pt whose networks and optimiser state start this run at step 0; the '
       'replay.pt beside it, if any, is its replay, else the policy (not random actions) fills '

@@ -67,6 +67,7 @@ def build_curriculum(args):
 def task_kwargs(args):
   """The `train` task's options."""
   return dict(args.task_options(), low_command_probability=args.low_command_probability,
+              command_switch_probability=args.command_switch_probability,
               step_height_range=args.step_height_range or None)
 
 

@@ -4,6 +4,9 @@ import math
 
 import numpy as np
 
+RAMP_DURATION = 0.6          # [s] of a change of command: §3.5's transition ramp.
+SWITCH_WINDOW = (2.0, 8.0)   # [s] of a 10 s training episode in which a command switch starts.
+
 
 def _check_value(value):
   if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value >= 0):
@@ -45,16 +48,27 @@ class Schedule:
     return float(np.interp(time, self._times, self._values))
 
 
-class Uniform:
-  """ω_v drawn uniformly from [low, high] at the start of every episode (§2.3.2); with
-  probability `low_probability` the episode gets ω_v = low instead (0: the paper)."""
+def _check_probability(name, value):
+  if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+    raise ValueError(f'{name} must be in [0, 1], got {value!r}')
+  return float(value)
 
-  def __init__(self, low, high, low_probability=0.0):
-    if not (isinstance(low_probability, (int, float)) and 0.0 <= low_probability <= 1.0):
-      raise ValueError(f'low_probability must be in [0, 1], got {low_probability!r}')
-    self.low_probability = float(low_probability)
+
+class Uniform:
+  """ω_v drawn uniformly from [low, high] at the start of every episode (§2.3.2).
+
+  With probability `low_probability` the episode gets ω_v = low instead. With probability
+  `switch_probability` its command also changes once: at a time drawn uniformly from
+  SWITCH_WINDOW, it ramps over RAMP_DURATION to a second draw of the same kind. Both are 0 in
+  the paper: one command, fixed for the episode.
+  """
+
+  def __init__(self, low, high, low_probability=0.0, switch_probability=0.0):
+    self.low_probability = _check_probability('low_probability', low_probability)
+    self.switch_probability = _check_probability('switch_probability', switch_probability)
     self.set_range(low, high)
-    self.value = self.low
+    self.value = self.low  # at the episode's start
+    self._switch = None    # a `Schedule` from `value` to the second draw, in a switch episode
 
   def set_range(self, low, high):
     low, high = _check_value(low), _check_value(high)
@@ -63,12 +77,17 @@ class Uniform:
     self.low, self.high = low, high
 
   def initialize_episode(self, random_state):
-    # Without a low share no extra number is drawn: the paper's stream stays as it was.
+    # Without a low share or switches no extra number is drawn: the paper's stream stays.
+    self.value, self._switch = self._draw(random_state), None
+    if self.switch_probability and random_state.uniform() < self.switch_probability:
+      start = random_state.uniform(*SWITCH_WINDOW)
+      self._switch = Schedule([(start, self.value),
+                               (start + RAMP_DURATION, self._draw(random_state))])
+
+  def _draw(self, random_state):
     if self.low_probability and random_state.uniform() < self.low_probability:
-      self.value = self.low
-    else:
-      self.value = float(random_state.uniform(self.low, self.high))
+      return self.low
+    return float(random_state.uniform(self.low, self.high))
 
   def __call__(self, time):
-    del time
-    return self.value
+    return self.value if self._switch is None else self._switch(time)

@@ -190,11 +190,12 @@ class Train(Locomotion):
 
   def __init__(self, omega_v_range=curriculum.PAPER.phases[0].omega_v_range,
                weights=curriculum.PAPER.phases[0].weights, low_command_probability=0.0,
-               step_height_range=None, **kwargs):
+               command_switch_probability=0.0, step_height_range=None, **kwargs):
     """`low_command_probability`: share of episodes at the range's lowest ω_v instead of a
-    uniform draw (0, the paper's, by default). `step_height_range`: None (flat ground, the
-    paper's), or (low, high) [m]: every episode on the stepped terrain of §3.4 with a step
-    height drawn uniformly from it."""
+    uniform draw. `command_switch_probability`: share of episodes whose ω_v changes once, to a
+    second draw (`commands.Uniform`). Both are 0, the paper's, by default.
+    `step_height_range`: None (flat ground, the paper's), or (low, high) [m]: every episode on
+    the stepped terrain of §3.4 with a step height drawn uniformly from it."""
     arena = None
     if step_height_range is not None:
       low, high = (float(h) for h in step_height_range)
@@ -204,7 +205,8 @@ class Train(Locomotion):
       self._step_heights = (low, high)
       arena = arenas.SteppedTerrain(step_height=high, max_step_height=high,
                                     length=TRAINING_TERRAIN_LENGTH)
-    super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability),
+    super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability,
+                                              command_switch_probability),
                      weights=weights, arena=arena, **kwargs)
 
   def initialize_episode(self, physics, random_state):

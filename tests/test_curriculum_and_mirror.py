@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import biped_suite
-from biped_suite import commands, curriculum, rewards
+from biped_suite import commands, curriculum, rewards, suite
 
 
 def test_table_2_values():
@@ -82,6 +82,40 @@ def test_uniform_command_with_a_low_share():
   for bad in (-0.1, 1.5, float('nan')):
     with pytest.raises(ValueError, match='low_probability'):
       commands.Uniform(0.0, 1.0, low_probability=bad)
+
+
+def test_uniform_command_with_switches_ramps_once_to_a_second_draw():
+  random_state = np.random.RandomState(0)
+  command = commands.Uniform(0.0, 2.5, switch_probability=0.5)
+  switched = 0
+  for _ in range(400):
+    command.initialize_episode(random_state)
+    times = np.arange(0.0, 10.0, 0.01)
+    values = np.array([command(t) for t in times])
+    assert values[0] == command.value and 0.0 <= values.min() and values.max() <= 2.5
+    changing = np.flatnonzero(np.diff(values) != 0)
+    if len(changing) == 0:
+      continue
+    switched += 1
+    start, end = times[changing[0]], times[changing[-1] + 1]
+    assert commands.SWITCH_WINDOW[0] <= start and end <= commands.SWITCH_WINDOW[1] + 0.61
+    assert end - start <= commands.RAMP_DURATION + 0.011  # one ramp, then constant
+    assert np.all(np.diff(values[changing[0]:]) * np.sign(values[-1] - values[0]) >= 0)
+  assert abs(switched / 400 - 0.5) < 0.08
+  # Without switches the draws are those of the paper's stream (the test above), and a
+  # switch share outside [0, 1] is refused.
+  for bad in (-0.1, 1.5, float('nan')):
+    with pytest.raises(ValueError, match='switch_probability'):
+      commands.Uniform(0.0, 1.0, switch_probability=bad)
+
+
+def test_the_train_task_switches_its_command_within_an_episode():
+  env = suite.load('passive_biped', 'train', task_kwargs=dict(
+      random=0, omega_v_range=(0.0, 2.5), command_switch_probability=1.0))
+  env.reset()
+  command = env.task.command
+  assert command.switch_probability == 1.0
+  assert command(commands.SWITCH_WINDOW[1] + commands.RAMP_DURATION) != command(0.0)
 
 
 def test_mirror_maps_exchange_legs_and_are_involutions():
