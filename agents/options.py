@@ -139,12 +139,15 @@ SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
                           if field.metadata['group'] == SPEED)
 
 # The project's recipe: what differs from the paper's literal reading, and why (BUILD_NOTES,
-# "Learning to walk" and "Run E"). Without a forward-speed floor and a moving start, the agent
-# learns to stand (run A); without a share of episodes at the lowest command, the gait at
-# ω_v = 0 stays fast (run B). Run E, these settings on the paper's schedule, walks and runs.
+# "Learning to walk", "Run E" and "The recipe"). Without a forward-speed floor the agent learns
+# to stand (run A); without a share of episodes at the lowest command, the gait at ω_v = 0
+# stays fast (run B). Steps drawn per episode make the gaits robust to the step heights of
+# §3.4. On the paper's schedule scaled to 3M steps, this recipe passed the full gate at 2.07M
+# (run R3, seed 0).
 RECIPES = {
     'paper': {},
-    'default': dict(forward_threshold=0.3, initial_speed=0.5, low_command_probability=0.4),
+    'default': dict(total_steps=3_000_000, curriculum='scaled', forward_threshold=0.3,
+                    low_command_probability=0.5, step_height_range=(0.0, 0.01)),
 }
 
 

@@ -128,6 +128,7 @@ def run_trial(workdir, trial_flags):
 def check_settings(out, settings):
   """Writes the sweep's settings into `out`, or checks them against a re-run's."""
   path = os.path.join(out, SETTINGS)
+  settings = json.loads(json.dumps(settings))  # as they read back: tuples become lists
   if os.path.exists(path):
     with open(path) as f:
       stored = json.load(f)

@@ -515,7 +515,7 @@ def test_flags_set_in_code_override_the_recipe():
   values(['agents.train'])
   values.forward_threshold = 0.0
   assert options.from_flags(values).forward_threshold == 0.0
-  assert options.from_flags(values).initial_speed == 0.5   # the recipe's, not given
+  assert options.from_flags(values).low_command_probability == 0.5   # the recipe's, not given
 
 
 @pytest.mark.parametrize('step, replay_size, restored, init_from, expected', [
