@@ -41,8 +41,8 @@ EVAL_COMMANDS = (0.0, 1.0, 2.5)
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
-EPISODE_SCALARS = ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha')  # and the
-# update's metrics: what TensorBoard gets of each log.csv row
+# What TensorBoard gets of each log.csv row, besides the update's metrics.
+EPISODE_SCALARS = ('episode_return', 'episode_length', 'mean_abs_x_dot', 'alpha')
 EVAL_FIELDS = ('step', 'phase', 'omega_v', 'distance', 'mean_speed', 'fell', 'episode_return',
                'gate', 'time_to_gate_steps', 'time_to_gate_s')
 BEST = 'best.safetensors'  # the first evaluated actor that passes the gate

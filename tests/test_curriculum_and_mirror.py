@@ -98,8 +98,10 @@ def test_uniform_command_with_switches_ramps_once_to_a_second_draw():
       continue
     switched += 1
     start, end = times[changing[0]], times[changing[-1] + 1]
-    assert commands.SWITCH_WINDOW[0] <= start and end <= commands.SWITCH_WINDOW[1] + 0.61
-    assert end - start <= commands.RAMP_DURATION + 0.011  # one ramp, then constant
+    tick = 0.01  # the sampling interval above [s]
+    latest_end = commands.SWITCH_WINDOW[1] + commands.RAMP_DURATION + tick
+    assert commands.SWITCH_WINDOW[0] <= start and end <= latest_end
+    assert end - start <= commands.RAMP_DURATION + tick + 1e-3  # one ramp, then constant
     assert np.all(np.diff(values[changing[0]:]) * np.sign(values[-1] - values[0]) >= 0)
   assert abs(switched / 400 - 0.5) < 0.08
   # Without switches the draws are those of the paper's stream (the test above), and a
