@@ -9,6 +9,7 @@ paper's literal reading (§2.3, Table 2); a recipe (`RECIPES`) is a set of chang
 import dataclasses
 from typing import Optional
 
+from biped_suite import tasks
 from biped_suite.commands import RAMP_DURATION, SWITCH_WINDOW
 
 # What a field is for (its `group` metadata):
@@ -71,6 +72,10 @@ class RunOptions:
   forward_threshold: float = option(0.0, 'f_forward = −C1 when ẋ is below this [m/s].',
                                     task=True)
   initial_speed: float = option(0.0, 'Forward hip speed at reset [m/s].', task=True)
+  initial_speed_range: tuple = option(
+      (), 'low,high [m/s]: start each training episode at a forward hip speed drawn from '
+      '[low, high] in place of --initial_speed (default: every episode at --initial_speed, as '
+      'the paper); evaluations start at --initial_speed.')
   initial_leg_split: float = option(0.2, 'φ_r = −φ_l at reset [rad].', task=True)
   hip_spring: str = option('leg_to_hip', 'Hip spring layout.', task=True,
                            choices=('leg_to_hip', 'leg_to_leg'))
@@ -103,6 +108,7 @@ class RunOptions:
   def __post_init__(self):
     for field in dataclasses.fields(self):
       object.__setattr__(self, field.name, _checked(field, getattr(self, field.name)))
+    tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""

@@ -68,7 +68,8 @@ def task_kwargs(args):
   """The `train` task's options."""
   return dict(args.task_options(), low_command_probability=args.low_command_probability,
               command_switch_probability=args.command_switch_probability,
-              step_height_range=args.step_height_range or None)
+              step_height_range=args.step_height_range or None,
+              initial_speed_range=args.initial_speed_range or None)
 
 
 def evaluate(agent, args):

@@ -185,17 +185,38 @@ class Locomotion(composer.Task):
     return 0.0 if self._fallen else 1.0
 
 
+def initial_speeds(initial_speed, initial_speed_range):
+  """The checked (low, high) [m/s] that `Train` draws each episode's start speed from, or None
+  for every episode at `initial_speed`; a range replaces a non-default `initial_speed` only by
+  mistake, so both raise ValueError."""
+  if initial_speed_range is None:
+    return None
+  low, high = (float(v) for v in initial_speed_range)
+  if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+    raise ValueError(f'initial_speed_range must be finite, low <= high [m/s], got '
+                     f'{initial_speed_range!r}')
+  if initial_speed != INITIAL_SPEED:
+    raise ValueError('pass initial_speed or initial_speed_range, not both')
+  return low, high
+
+
 class Train(Locomotion):
   """§2.3.2: ω_v drawn uniformly per episode; reward weights and range settable between episodes."""
 
   def __init__(self, omega_v_range=curriculum.PAPER.phases[0].omega_v_range,
                weights=curriculum.PAPER.phases[0].weights, low_command_probability=0.0,
-               command_switch_probability=0.0, step_height_range=None, **kwargs):
+               command_switch_probability=0.0, step_height_range=None,
+               initial_speed_range=None, **kwargs):
     """`low_command_probability`: share of episodes at the range's lowest ω_v instead of a
     uniform draw. `command_switch_probability`: share of episodes whose ω_v changes once, to a
     second draw (`commands.Uniform`). Both are 0, the paper's, by default.
     `step_height_range`: None (flat ground, the paper's), or (low, high) [m]: every episode on
-    the stepped terrain of §3.4 with a step height drawn uniformly from it."""
+    the stepped terrain of §3.4 with a step height drawn uniformly from it.
+    `initial_speed_range`: None (every episode starts at `initial_speed`, the paper's), or
+    (low, high) [m/s]: each episode's start speed drawn uniformly from it, in place of
+    `initial_speed`."""
+    self._initial_speeds = initial_speeds(kwargs.get('initial_speed', INITIAL_SPEED),
+                                          initial_speed_range)
     arena = None
     if step_height_range is not None:
       low, high = (float(h) for h in step_height_range)
@@ -212,6 +233,8 @@ class Train(Locomotion):
   def initialize_episode(self, physics, random_state):
     if isinstance(self.arena, arenas.SteppedTerrain):
       self.arena.set_step_height(physics, random_state.uniform(*self._step_heights))
+    if self._initial_speeds is not None:
+      self._initial_speed = random_state.uniform(*self._initial_speeds)
     super().initialize_episode(physics, random_state)
 
   def set_phase(self, phase):

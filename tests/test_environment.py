@@ -346,6 +346,33 @@ def test_training_on_random_steps_draws_a_height_per_episode_from_the_seed():
     env.task.arena.set_step_height(env.physics, 0.005)
 
 
+def test_training_from_a_moving_start_draws_a_speed_per_episode_from_the_seed():
+  def start_speeds(seed, episodes=5, **kwargs):
+    env = suite.load('passive_biped', 'train', task_kwargs=dict(random=seed, **kwargs))
+    found = []
+    for _ in range(episodes):
+      env.reset()
+      found.append(float(signals.x_dot(env.physics)))
+    return found
+  first = start_speeds(1, initial_speed_range=(0.1, 0.5))
+  assert first == start_speeds(1, initial_speed_range=(0.1, 0.5)) and first != start_speeds(
+      2, initial_speed_range=(0.1, 0.5))
+  assert all(0.1 <= v <= 0.5 for v in first) and len(set(first)) == 5
+  # Without a range every episode starts at initial_speed, and the command draws are the
+  # paper's: the range draws from the task's stream only when given.
+  assert start_speeds(1, initial_speed=0.3) == [0.3] * 5
+  env = suite.load('passive_biped', 'train', task_kwargs={'random': 1})
+  paper = [biped_suite.flatten(env.reset().observation)[13] for _ in range(3)]
+  env = suite.load('passive_biped', 'train', task_kwargs={'random': 1, 'initial_speed': 0.3})
+  assert [biped_suite.flatten(env.reset().observation)[13] for _ in range(3)] == paper
+  for bad, message in [((0.5, 0.1), 'low <= high'), ((0.0, float('inf')), 'finite')]:
+    with pytest.raises(ValueError, match=message):
+      suite.load('passive_biped', 'train', task_kwargs={'initial_speed_range': bad})
+  with pytest.raises(ValueError, match='not both'):
+    suite.load('passive_biped', 'train',
+               task_kwargs={'initial_speed_range': (0.0, 0.5), 'initial_speed': 0.3})
+
+
 def test_signals_read_the_named_joints_right_leg_first(env):
   physics = env.physics
   env.step(np.array([0.5, -0.3]))

@@ -42,7 +42,7 @@ def run_in_process(workdir, **overrides):
     dict(normalise=False, fixed_omega_v_range=['1.5', '2.5']),
     dict(without_lp1=True, curriculum='scaled', hip_spring='leg_to_leg'),
     dict(without_lp2=True, curriculum='scaled', forward_threshold=0.2, initial_speed=0.5),
-    dict(step_height_range=['0', '0.01'], k_hip=12.5, c_hip=0.5),
+    dict(step_height_range=['0', '0.01'], k_hip=12.5, c_hip=0.5, initial_speed_range=[0, 0.5]),
 ], ids=lambda d: ','.join(f'{k}={v}' for k, v in d.items()))
 def test_the_binary_runs_with_each_flag_combination(tmp_path, overrides):
   run_in_process(tmp_path, total_steps=300, **overrides)
@@ -464,6 +464,8 @@ def test_run_options_refuse_bad_values_with_the_option_named():
                            '--step_height_range=0.02,0.01'], cwd=ROOT, capture_output=True,
                           text=True)
   assert result.returncode != 0 and 'step_height_range is two numbers' in result.stderr
+  with pytest.raises(ValueError, match='not both'):
+    options.RunOptions(initial_speed=0.3, initial_speed_range=(0.0, 0.5))
 
 
 def test_recorded_options_name_every_result_and_speed_option_and_no_run_option():
