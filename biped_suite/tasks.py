@@ -187,8 +187,8 @@ class Locomotion(composer.Task):
 
 def initial_speeds(initial_speed, initial_speed_range):
   """The checked (low, high) [m/s] that `Train` draws each episode's start speed from, or None
-  for every episode at `initial_speed`; a range replaces a non-default `initial_speed` only by
-  mistake, so both raise ValueError."""
+  for every episode at `initial_speed`. A range with a non-default `initial_speed`, which it
+  would silently replace, raises ValueError."""
   if initial_speed_range is None:
     return None
   low, high = (float(v) for v in initial_speed_range)

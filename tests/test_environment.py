@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import biped_suite
-from biped_suite import curriculum, signals, suite, tasks, trace
+from biped_suite import commands, curriculum, signals, suite, tasks, trace
 
 PREFIX = 'passive_biped/'
 
@@ -358,13 +358,20 @@ def test_training_from_a_moving_start_draws_a_speed_per_episode_from_the_seed():
   assert first == start_speeds(1, initial_speed_range=(0.1, 0.5)) and first != start_speeds(
       2, initial_speed_range=(0.1, 0.5))
   assert all(0.1 <= v <= 0.5 for v in first) and len(set(first)) == 5
-  # Without a range every episode starts at initial_speed, and the command draws are the
-  # paper's: the range draws from the task's stream only when given.
+  # Without a range every episode starts at initial_speed, and the task's stream gives the
+  # command draws alone, as in the paper; a range takes a draw of its own each episode.
   assert start_speeds(1, initial_speed=0.3) == [0.3] * 5
-  env = suite.load('passive_biped', 'train', task_kwargs={'random': 1})
-  paper = [biped_suite.flatten(env.reset().observation)[13] for _ in range(3)]
-  env = suite.load('passive_biped', 'train', task_kwargs={'random': 1, 'initial_speed': 0.3})
-  assert [biped_suite.flatten(env.reset().observation)[13] for _ in range(3)] == paper
+  def omega_v_draws(**kwargs):
+    env = suite.load('passive_biped', 'train', task_kwargs=dict(random=1, **kwargs))
+    return [float(biped_suite.flatten(env.reset().observation)[13]) for _ in range(3)]
+  stream, command = np.random.RandomState(1), commands.Uniform(
+      *curriculum.PAPER.phases[0].omega_v_range)
+  alone = []
+  for _ in range(3):
+    command.initialize_episode(stream)
+    alone.append(command.value)
+  assert omega_v_draws(initial_speed=0.3) == alone
+  assert omega_v_draws(initial_speed_range=(0.3, 0.3)) != alone
   for bad, message in [((0.5, 0.1), 'low <= high'), ((0.0, float('inf')), 'finite')]:
     with pytest.raises(ValueError, match=message):
       suite.load('passive_biped', 'train', task_kwargs={'initial_speed_range': bad})
