@@ -56,6 +56,8 @@ class RunOptions:
   normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).', task=True)
   fixed_omega_v_range: tuple = option((), 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
   omega_v_range: tuple = option((), 'low,high: ω_v range of every phase (default: Table 2).')
+  lp3_omega_v_range: tuple = option(
+      (), 'low,high: ω_v range of LP3 alone (default: Table 2, 0–2.5; the gate sweeps 0–2.93).')
   low_command_probability: float = option(
       0.0, 'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
       '(0: the paper).')

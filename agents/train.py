@@ -51,12 +51,14 @@ BEST = 'best.safetensors'  # the first evaluated actor that passes the gate
 def build_curriculum(args):
   """Table 2 with the ablations `args` ask for."""
   schedule = curriculum.PAPER
-  if args.fixed_omega_v_range and args.omega_v_range:
-    raise ValueError('pass --fixed_omega_v_range or --omega_v_range, not both')
-  if args.fixed_omega_v_range:
-    schedule = schedule.with_omega_v_range(args.fixed_omega_v_range, ('LP1', 'LP2'))
-  if args.omega_v_range:
-    schedule = schedule.with_omega_v_range(args.omega_v_range, schedule.names)
+  if args.omega_v_range and (args.fixed_omega_v_range or args.lp3_omega_v_range):
+    raise ValueError('--omega_v_range sets every phase: pass it or --fixed_omega_v_range and '
+                     '--lp3_omega_v_range, not both')
+  for omega_v_range, names in ((args.fixed_omega_v_range, ('LP1', 'LP2')),
+                               (args.lp3_omega_v_range, ('LP3',)),
+                               (args.omega_v_range, schedule.names)):
+    if omega_v_range:
+      schedule = schedule.with_omega_v_range(omega_v_range, names)
   if args.without_lp1:
     schedule = schedule.without('LP1')
   if args.without_lp2:
@@ -114,11 +116,12 @@ def build(args):
   """Sets torch's threads and seed, then builds the run's curriculum, agent, replay and
   recorded config, restored from the checkpoint on --resume. Returns them and the
   checkpoint's state ({} for a new run)."""
+  schedule = build_curriculum(args)  # checks the ranges before anything is written
   os.makedirs(args.workdir, exist_ok=True)
   torch.set_num_threads(args.threads)
   malloc.keep_freed_memory()
   torch.manual_seed(args.seed)
-  schedule, agent = build_curriculum(args), build_agent(args)
+  agent = build_agent(args)
   replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
   run_config = json.loads(json.dumps({  # as it reads back from a checkpoint
       **args.recorded(), 'phases': [dataclasses.asdict(p) for p in schedule.phases]}))

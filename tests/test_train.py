@@ -313,8 +313,25 @@ def test_omega_v_range_sets_every_phase(tmp_path):
   with pytest.raises(ValueError, match='not both'):
     run_in_process(tmp_path / 'x', total_steps=100, omega_v_range=['0', '1'],
                    fixed_omega_v_range=['0', '1'])
+  with pytest.raises(ValueError, match='not both'):
+    run_in_process(tmp_path / 'z', total_steps=100, omega_v_range=['0', '1'],
+                   lp3_omega_v_range=['0', '2.93'])
   with pytest.raises(ValueError, match='two numbers'):
     run_in_process(tmp_path / 'y', total_steps=100, omega_v_range=['1'])
+  for bad in (['1'], ['2', '1']):
+    with pytest.raises(ValueError, match='lp3_omega_v_range is two numbers'):
+      run_in_process(tmp_path / 'w', total_steps=100, lp3_omega_v_range=bad)
+  with pytest.raises(ValueError, match='0 <= low'):
+    run_in_process(tmp_path / 'v', total_steps=100, lp3_omega_v_range=['-1', '2'])
+  assert not (tmp_path / 'x').exists() and not (tmp_path / 'w').exists()
+
+
+def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
+  run_in_process(tmp_path, total_steps=300, lp3_omega_v_range=['0', '2.93'],
+                 fixed_omega_v_range=['0.5', '1'], curriculum='scaled')
+  config = json.loads((tmp_path / 'config.json').read_text())
+  assert config['lp3_omega_v_range'] == [0.0, 2.93]
+  assert [p['omega_v_range'] for p in config['phases']] == [[0.5, 1.0], [0.5, 1.0], [0.0, 2.93]]
 
 
 @pytest.mark.parametrize('actor_gradients, symmetry', [('inline', 'reward'),
