@@ -3,7 +3,9 @@
 Plots the episode return against environment steps (each episode a dot, coloured by learning
 phase, with a running mean, as Fig. 13 does) and the evaluation distances at ω_v = 0, 1, 2.5
 (crosses where the biped fell), from the run's `log.csv` and `eval.csv`. Writes
-`learning_curve.png` into the work folder unless --out says otherwise.
+`learning_curve.png` into the work folder unless --out says otherwise, and prints the training
+episodes by command band per window of steps (`bands`): the share that fell, the mean length
+[control steps] and the mean |ẋ| [m/s]. `log.csv`'s ω_v is the command at an episode's end.
 """
 
 import csv
@@ -58,11 +60,45 @@ def plot(workdir, out, window):
   return out
 
 
+def bands(episodes, window, edges):
+  """Rows of the table: per `window` steps, per ω_v band [edges[i], edges[i+1]), the
+  (share fallen, mean length, mean |ẋ|) of its episodes, or None where it has none."""
+  if window <= 0 or len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
+    raise ValueError(f'bands need a window > 0 and increasing edges, got {window}, {edges}')
+  step = np.array([int(r['step']) for r in episodes])
+  omega_v = np.array([float(r['omega_v']) for r in episodes])
+  fell = np.array([float(r['fell']) for r in episodes])
+  length = np.array([float(r['episode_length']) for r in episodes])
+  speed = np.array([float(r['mean_abs_x_dot']) for r in episodes])
+  rows = []
+  for start in range(0, int(step.max()) + 1, window):
+    in_window = (step >= start) & (step < start + window)
+    cells = []
+    for low, high in zip(edges, edges[1:]):
+      m = in_window & (omega_v >= low) & (omega_v < high)
+      cells.append((fell[m].mean(), length[m].mean(), speed[m].mean()) if m.any() else None)
+    rows.append((start, cells))
+  return rows
+
+
+def bands_table(rows, edges, window):
+  """`bands` as Markdown: one row per window, cells 'share fallen, length, |ẋ|'."""
+  head = ' | '.join(f'{a:g}–{b:g}' for a, b in zip(edges, edges[1:]))
+  lines = [f'| steps [k] | {head} |', '|---' * len(edges) + '|']
+  for start, cells in rows:
+    text = ' | '.join('–' if c is None else f'{c[0]:.2f}, {c[1]:.0f}, {c[2]:.1f}' for c in cells)
+    lines.append(f'| {start / 1000:g}–{(start + window) / 1000:g} | {text} |')
+  return '\n'.join(lines)
+
+
 def main(argv):
   del argv
   values = flags.FLAGS
   if not values.workdir:
     raise app.UsageError('--workdir is required')
+  edges = [float(e) for e in values.bands]
+  episodes = read(os.path.join(values.workdir, 'log.csv'))
+  print(bands_table(bands(episodes, values.band_window, edges), edges, values.band_window))
   print(plot(values.workdir, values.out or os.path.join(values.workdir, 'learning_curve.png'),
              values.window))
 
@@ -73,4 +109,7 @@ if __name__ == '__main__':
   flags.DEFINE_string('workdir', None, 'A training work folder.')
   flags.DEFINE_string('out', None, 'PNG path (default: WORKDIR/learning_curve.png).')
   flags.DEFINE_integer('window', 50, 'Episodes in the running mean.')
+  flags.DEFINE_integer('band_window', 500_000, 'Steps per row of the table of command bands.')
+  flags.DEFINE_list('bands', ['0', '0.1', '0.5', '1', '1.5', '2', '2.5', '3'],
+                    'Edges of the ω_v bands of the table.')
   app.run(main)

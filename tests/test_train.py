@@ -231,6 +231,23 @@ def test_learning_curve_plots_a_run_and_rejects_other_folders(tmp_path):
     learning_curve.plot(str(tmp_path), str(tmp_path / 'x.png'), window=2)
 
 
+def test_learning_curve_bands_count_falls_by_command_and_window():
+  from agents import learning_curve  # pylint: disable=g-import-not-at-top
+  episodes = [dict(step=s, omega_v=w, fell=f, episode_length=n, mean_abs_x_dot=v)
+              for s, w, f, n, v in [(10, 0.0, 1, 200, 0.2), (90, 0.05, 0, 1000, 0.6),
+                                    (95, 2.2, 1, 100, 1.0), (150, 0.0, 0, 1000, 0.5)]]
+  rows = learning_curve.bands(episodes, window=100, edges=[0, 0.1, 2.5])
+  assert rows == [(0, [(0.5, 600.0, 0.4), (1.0, 100.0, 1.0)]),
+                  (100, [(0.0, 1000.0, 0.5), None])]
+  table = learning_curve.bands_table(rows, [0, 0.1, 2.5], window=100).splitlines()
+  assert table[0] == '| steps [k] | 0–0.1 | 0.1–2.5 |' and table[1] == '|---|---|---|'
+  assert table[2:] == ['| 0–0.1 | 0.50, 600, 0.4 | 1.00, 100, 1.0 |',
+                       '| 0.1–0.2 | 0.00, 1000, 0.5 | – |']
+  for window, edges in ((0, [0, 1]), (100, [1]), (100, [1, 1])):
+    with pytest.raises(ValueError, match='increasing edges'):
+      learning_curve.bands(episodes, window, edges)
+
+
 @pytest.mark.parametrize('collector, actor_gradients', [('process', 'inline'),
                                                         ('inline', 'process')])
 def test_second_processes_give_the_inline_run_exactly(tmp_path, collector, actor_gradients):
