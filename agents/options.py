@@ -65,6 +65,9 @@ class RunOptions:
       0.0, f'Share of episodes whose ω_v changes once: at a time drawn from {SWITCH_WINDOW[0]:g}–'
       f'{SWITCH_WINDOW[1]:g} s it ramps over {RAMP_DURATION:g} s to a second draw (0: the paper, '
       'one command per episode).')
+  command_switch_from: str = option(
+      'LP1', 'The first learning phase with --command_switch_probability; earlier phases keep '
+      'one command per episode.', choices=('LP1', 'LP2', 'LP3'))
   init_from: Optional[str] = option(
       None, 'A checkpoint.pt whose networks and optimiser state start this run at step 0; the '
       'replay.pt beside it, if any, is its replay, else the policy (not random actions) fills '

@@ -59,6 +59,10 @@ def build_curriculum(args):
                                (args.omega_v_range, schedule.names)):
     if omega_v_range:
       schedule = schedule.with_omega_v_range(omega_v_range, names)
+  if args.command_switch_probability:
+    first = schedule.names.index(args.command_switch_from)
+    schedule = schedule.with_command_switches(args.command_switch_probability,
+                                              schedule.names[first:])
   if args.without_lp1:
     schedule = schedule.without('LP1')
   if args.without_lp2:
@@ -69,7 +73,6 @@ def build_curriculum(args):
 def task_kwargs(args):
   """The `train` task's options."""
   return dict(args.task_options(), low_command_probability=args.low_command_probability,
-              command_switch_probability=args.command_switch_probability,
               step_height_range=args.step_height_range or None,
               initial_speed_range=args.initial_speed_range or None)
 
@@ -154,8 +157,10 @@ def restore(args, agent, replay, run_config):
   state = checkpoint.load(ckpt_path)
   # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
   extendable = {'total_steps'} if args.curriculum == 'paper' else set()
+  # Options and phase fields that a checkpoint predates take their defaults, the paper's.
   stored = {**options.from_recorded(state['config']).recorded(),
-            'phases': state['config'].get('phases')}
+            'phases': [dataclasses.asdict(curriculum.Phase(**p))
+                       for p in state['config'].get('phases', [])]}
   differ = sorted(k for k in run_config if k not in extendable | options.SPEED_OPTIONS
                   and stored[k] != run_config[k])
   if differ:

@@ -65,7 +65,7 @@ class Uniform:
 
   def __init__(self, low, high, low_probability=0.0, switch_probability=0.0):
     self.low_probability = _check_probability('low_probability', low_probability)
-    self.switch_probability = _check_probability('switch_probability', switch_probability)
+    self.set_switch_probability(switch_probability)
     self.set_range(low, high)
     self.value = self.low  # at the episode's start
     self._switch = None    # a `Schedule` from `value` to the second draw, in a switch episode
@@ -75,6 +75,9 @@ class Uniform:
     if high < low:
       raise ValueError(f'omega_v range needs low <= high, got ({low}, {high})')
     self.low, self.high = low, high
+
+  def set_switch_probability(self, switch_probability):
+    self.switch_probability = _check_probability('switch_probability', switch_probability)
 
   def initialize_episode(self, random_state):
     # Without a low share or switches no extra number is drawn: the paper's stream stays.

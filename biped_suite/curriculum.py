@@ -12,6 +12,8 @@ class Phase:
   end_step: int
   omega_v_range: tuple  # (low, high) of the per-episode command ω_v
   weights: RewardWeights
+  # Share of episodes whose ω_v ramps once to a second draw (`commands.Uniform`); 0 in Table 2.
+  command_switch_probability: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,15 +61,23 @@ class Curriculum:
 
   def with_omega_v_range(self, omega_v_range, names):
     """The curriculum with the ω_v range of the phases `names` replaced (Fig. 13C, D)."""
-    unknown = set(names) - set(self.names)
-    if unknown:
-      raise ValueError(f'no phases {sorted(unknown)}; phases are {self.names}')
     low, high = omega_v_range
     if not 0 <= low <= high:
       raise ValueError(f'omega_v range must satisfy 0 <= low <= high, got {omega_v_range}')
-    return Curriculum(tuple(
-        dataclasses.replace(phase, omega_v_range=(low, high)) if phase.name in names else phase
-        for phase in self.phases))
+    return self._replaced(names, omega_v_range=(low, high))
+
+  def with_command_switches(self, probability, names):
+    """The curriculum with a share `probability` of switch episodes in the phases `names`."""
+    if not 0 <= probability <= 1:
+      raise ValueError(f'command switch probability must be in [0, 1], got {probability}')
+    return self._replaced(names, command_switch_probability=probability)
+
+  def _replaced(self, names, **changes):
+    unknown = set(names) - set(self.names)
+    if unknown:
+      raise ValueError(f'no phases {sorted(unknown)}; phases are {self.names}')
+    return Curriculum(tuple(dataclasses.replace(phase, **changes) if phase.name in names
+                            else phase for phase in self.phases))
 
 
 _LP1_WEIGHTS = RewardWeights(omega_E=0.06, omega_l=0.2, omega_s=0.0, C1=1.0, C2=1.0, C3=0.5)

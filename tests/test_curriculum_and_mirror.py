@@ -118,6 +118,27 @@ def test_the_train_task_switches_its_command_within_an_episode():
   command = env.task.command
   assert command.switch_probability == 1.0
   assert command(commands.SWITCH_WINDOW[1] + commands.RAMP_DURATION) != command(0.0)
+  # A phase brings its own share: Table 2's phases have none.
+  env.task.set_phase(curriculum.PAPER.phases[2])
+  env.reset()
+  assert command.switch_probability == 0.0
+  assert command(commands.SWITCH_WINDOW[1] + commands.RAMP_DURATION) == command(0.0)
+  switching = curriculum.PAPER.with_command_switches(1.0, ('LP3',))
+  env.task.set_phase(switching.phases[2])
+  env.reset()
+  assert command(commands.SWITCH_WINDOW[1] + commands.RAMP_DURATION) != command(0.0)
+
+
+def test_command_switches_are_set_per_phase():
+  switching = curriculum.PAPER.with_command_switches(0.3, ('LP2', 'LP3'))
+  assert [p.command_switch_probability for p in switching.phases] == [0.0, 0.3, 0.3]
+  assert [p.omega_v_range for p in switching.phases] == [
+      p.omega_v_range for p in curriculum.PAPER.phases]
+  for bad in (-0.1, 1.5, float('nan')):
+    with pytest.raises(ValueError, match='command switch probability'):
+      curriculum.PAPER.with_command_switches(bad, ('LP3',))
+  with pytest.raises(ValueError, match='no phases'):
+    curriculum.PAPER.with_command_switches(0.5, ('LP4',))
 
 
 def test_mirror_maps_exchange_legs_and_are_involutions():

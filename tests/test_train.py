@@ -343,6 +343,22 @@ def test_omega_v_range_sets_every_phase(tmp_path):
   assert not (tmp_path / 'x').exists() and not (tmp_path / 'w').exists()
 
 
+def test_command_switches_start_in_the_phase_named(tmp_path):
+  run_in_process(tmp_path, total_steps=300, command_switch_probability=0.5,
+                 command_switch_from='LP2', curriculum='scaled')
+  phases = json.loads((tmp_path / 'config.json').read_text())['phases']
+  assert [p['command_switch_probability'] for p in phases] == [0.0, 0.5, 0.5]
+  args = options.RunOptions(command_switch_probability=0.25, without_lp1=True)
+  assert [p.command_switch_probability for p in train.build_curriculum(args).phases] == [0.25] * 2
+  assert all(p.command_switch_probability == 0 for p in train.build_curriculum(
+      options.RunOptions(command_switch_from='LP3')).phases)  # no share: no switches anywhere
+  with pytest.raises(ValueError, match='command_switch_from must be one of'):
+    options.RunOptions(command_switch_probability=0.5, command_switch_from='LP4')
+  with pytest.raises(ValueError, match=r'in \[0, 1\]'):
+    run_in_process(tmp_path / 'x', total_steps=100, command_switch_probability=1.5)
+  assert not (tmp_path / 'x').exists()
+
+
 def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
   run_in_process(tmp_path, total_steps=300, lp3_omega_v_range=['0', '2.93'],
                  fixed_omega_v_range=['0.5', '1'], curriculum='scaled')
@@ -538,8 +554,10 @@ def test_resume_reads_a_checkpoint_written_before_newer_options(tmp_path):
   path = str(tmp_path / 'checkpoint.pt')
   state = checkpoint.load(path)
   state['config']['step_height_range'] = ['0', '0.01']
-  for name in ('low_command_probability', 'k_hip', 'c_hip'):
+  for name in ('low_command_probability', 'k_hip', 'c_hip', 'command_switch_from'):
     del state['config'][name]
+  for phase in state['config']['phases']:
+    del phase['command_switch_probability']
   checkpoint.save(path, state)
   run_in_process(tmp_path, total_steps=300, resume=True, step_height_range=(0.0, 0.01))
   assert checkpoint.load(path)['step'] == 300
