@@ -62,7 +62,8 @@ def plot(workdir, out, window):
 
 def bands(episodes, window, edges):
   """Rows of the table: per `window` steps, per ω_v band [edges[i], edges[i+1]), the
-  (share fallen, mean length, mean |ẋ|) of its episodes, or None where it has none."""
+  (share fallen, mean length, mean |ẋ|) of its episodes, or None where it has none; no rows
+  without episodes."""
   if window <= 0 or len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
     raise ValueError(f'bands need a window > 0 and increasing edges, got {window}, {edges}')
   step = np.array([int(r['step']) for r in episodes])
@@ -71,7 +72,8 @@ def bands(episodes, window, edges):
   length = np.array([float(r['episode_length']) for r in episodes])
   speed = np.array([float(r['mean_abs_x_dot']) for r in episodes])
   rows = []
-  for start in range(0, int(step.max()) + 1, window):
+  last = int(step.max()) if len(step) else -1
+  for start in range(0, last + 1, window):
     in_window = (step >= start) & (step < start + window)
     cells = []
     for low, high in zip(edges, edges[1:]):

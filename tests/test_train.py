@@ -243,6 +243,7 @@ def test_learning_curve_bands_count_falls_by_command_and_window():
   assert table[0] == '| steps [k] | 0–0.1 | 0.1–2.5 |' and table[1] == '|---|---|---|'
   assert table[2:] == ['| 0–0.1 | 0.50, 600, 0.4 | 1.00, 100, 1.0 |',
                        '| 0.1–0.2 | 0.00, 1000, 0.5 | – |']
+  assert learning_curve.bands([], window=100, edges=[0, 1]) == []  # plot then names the folder
   for window, edges in ((0, [0, 1]), (100, [1]), (100, [1, 1])):
     with pytest.raises(ValueError, match='increasing edges'):
       learning_curve.bands(episodes, window, edges)
