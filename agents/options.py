@@ -61,6 +61,8 @@ class RunOptions:
   low_command_probability: float = option(
       0.0, 'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
       '(0: the paper).')
+  lp3_low_command_probability: Optional[float] = option(
+      None, "Share of LP3's episodes at its lowest ω_v (default: --low_command_probability).")
   command_switch_probability: float = option(
       0.0, f'Share of episodes whose ω_v changes once: at a time drawn from {SWITCH_WINDOW[0]:g}–'
       f'{SWITCH_WINDOW[1]:g} s it ramps over {RAMP_DURATION:g} s to a second draw (0: the paper, '

@@ -59,6 +59,10 @@ def build_curriculum(args):
                                (args.omega_v_range, schedule.names)):
     if omega_v_range:
       schedule = schedule.with_omega_v_range(omega_v_range, names)
+  if args.low_command_probability:
+    schedule = schedule.with_low_commands(args.low_command_probability, schedule.names)
+  if args.lp3_low_command_probability is not None:
+    schedule = schedule.with_low_commands(args.lp3_low_command_probability, ('LP3',))
   if args.command_switch_probability:
     first = schedule.names.index(args.command_switch_from)
     schedule = schedule.with_command_switches(args.command_switch_probability,
@@ -72,8 +76,7 @@ def build_curriculum(args):
 
 def task_kwargs(args):
   """The `train` task's options."""
-  return dict(args.task_options(), low_command_probability=args.low_command_probability,
-              step_height_range=args.step_height_range or None,
+  return dict(args.task_options(), step_height_range=args.step_height_range or None,
               initial_speed_range=args.initial_speed_range or None)
 
 
@@ -157,10 +160,13 @@ def restore(args, agent, replay, run_config):
   state = checkpoint.load(ckpt_path)
   # A paper-schedule run may be extended with a larger --total_steps; nothing else may change.
   extendable = {'total_steps'} if args.curriculum == 'paper' else set()
-  # Options and phase fields that a checkpoint predates take their defaults, the paper's.
-  stored = {**options.from_recorded(state['config']).recorded(),
-            'phases': [dataclasses.asdict(curriculum.Phase(**p))
-                       for p in state['config'].get('phases', [])]}
+  # Options and phase fields that a checkpoint predates take their defaults, the paper's;
+  # before phases had a low-command share, the run's share was every phase's.
+  recorded = options.from_recorded(state['config'])
+  stored = {**recorded.recorded(), 'phases': [
+      dataclasses.asdict(curriculum.Phase(**{
+          'low_command_probability': recorded.low_command_probability, **p}))
+      for p in state['config'].get('phases', [])]}
   differ = sorted(k for k in run_config if k not in extendable | options.SPEED_OPTIONS
                   and stored[k] != run_config[k])
   if differ:

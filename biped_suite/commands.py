@@ -64,7 +64,7 @@ class Uniform:
   """
 
   def __init__(self, low, high, low_probability=0.0, switch_probability=0.0):
-    self.low_probability = _check_probability('low_probability', low_probability)
+    self.set_low_probability(low_probability)
     self.set_switch_probability(switch_probability)
     self.set_range(low, high)
     self.value = self.low  # at the episode's start
@@ -75,6 +75,9 @@ class Uniform:
     if high < low:
       raise ValueError(f'omega_v range needs low <= high, got ({low}, {high})')
     self.low, self.high = low, high
+
+  def set_low_probability(self, low_probability):
+    self.low_probability = _check_probability('low_probability', low_probability)
 
   def set_switch_probability(self, switch_probability):
     self.switch_probability = _check_probability('switch_probability', switch_probability)

@@ -12,6 +12,8 @@ class Phase:
   end_step: int
   omega_v_range: tuple  # (low, high) of the per-episode command ω_v
   weights: RewardWeights
+  # Share of episodes at the range's lowest ω_v instead of a uniform draw; 0 in Table 2.
+  low_command_probability: float = 0.0
   # Share of episodes whose ω_v ramps once to a second draw (`commands.Uniform`); 0 in Table 2.
   command_switch_probability: float = 0.0
 
@@ -66,11 +68,14 @@ class Curriculum:
       raise ValueError(f'omega_v range must satisfy 0 <= low <= high, got {omega_v_range}')
     return self._replaced(names, omega_v_range=(low, high))
 
+  def with_low_commands(self, probability, names):
+    """The curriculum with a share `probability` of episodes at the lowest ω_v in the phases
+    `names`."""
+    return self._replaced(names, low_command_probability=_share('low command', probability))
+
   def with_command_switches(self, probability, names):
     """The curriculum with a share `probability` of switch episodes in the phases `names`."""
-    if not 0 <= probability <= 1:
-      raise ValueError(f'command switch probability must be in [0, 1], got {probability}')
-    return self._replaced(names, command_switch_probability=probability)
+    return self._replaced(names, command_switch_probability=_share('command switch', probability))
 
   def _replaced(self, names, **changes):
     unknown = set(names) - set(self.names)
@@ -78,6 +83,12 @@ class Curriculum:
       raise ValueError(f'no phases {sorted(unknown)}; phases are {self.names}')
     return Curriculum(tuple(dataclasses.replace(phase, **changes) if phase.name in names
                             else phase for phase in self.phases))
+
+
+def _share(name, probability):
+  if not 0 <= probability <= 1:
+    raise ValueError(f'{name} probability must be in [0, 1], got {probability}')
+  return probability
 
 
 _LP1_WEIGHTS = RewardWeights(omega_E=0.06, omega_l=0.2, omega_s=0.0, C1=1.0, C2=1.0, C3=0.5)

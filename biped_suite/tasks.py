@@ -238,9 +238,10 @@ class Train(Locomotion):
     super().initialize_episode(physics, random_state)
 
   def set_phase(self, phase):
-    """Switches to a `curriculum.Phase`: its reward weights at once, its ω_v range and share of
-    switch episodes from the next episode's draw (they replace the constructor's). Call it
-    between episodes."""
+    """Switches to a `curriculum.Phase`: its reward weights at once, its ω_v range and shares
+    of low-command and switch episodes from the next episode's draw (they replace the
+    constructor's). Call it between episodes."""
     self.command.set_range(*phase.omega_v_range)
+    self.command.set_low_probability(phase.low_command_probability)
     self.command.set_switch_probability(phase.command_switch_probability)
     self.weights = phase.weights

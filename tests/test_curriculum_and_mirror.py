@@ -1,5 +1,7 @@
 """Table 2 as data, the phase schedule, and the mirror maps Ψ_o, Ψ_a."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -127,6 +129,28 @@ def test_the_train_task_switches_its_command_within_an_episode():
   env.task.set_phase(switching.phases[2])
   env.reset()
   assert command(commands.SWITCH_WINDOW[1] + commands.RAMP_DURATION) != command(0.0)
+
+
+def test_low_command_shares_are_set_per_phase_and_by_the_train_task():
+  shares = curriculum.PAPER.with_low_commands(0.5, curriculum.PAPER.names).with_low_commands(
+      0.2, ('LP3',))
+  assert [p.low_command_probability for p in shares.phases] == [0.5, 0.5, 0.2]
+  assert [p.low_command_probability for p in curriculum.PAPER.phases] == [0.0] * 3
+  for bad in (-0.1, 1.5, float('nan')):
+    with pytest.raises(ValueError, match='low command probability'):
+      curriculum.PAPER.with_low_commands(bad, ('LP3',))
+  env = suite.load('passive_biped', 'train', task_kwargs=dict(random=0,
+                                                               low_command_probability=1.0))
+  env.reset()
+  assert env.task.command.value == 0.0
+  # A phase brings its own share, and the draws follow it.
+  env.task.set_phase(dataclasses.replace(shares.phases[2], omega_v_range=(1.0, 2.0)))
+  assert env.task.command.low_probability == 0.2
+  random_state, values = np.random.RandomState(0), []
+  for _ in range(400):
+    env.task.command.initialize_episode(random_state)
+    values.append(env.task.command.value)
+  assert abs(np.mean(np.array(values) == 1.0) - 0.2) < 0.05
 
 
 def test_command_switches_are_set_per_phase():

@@ -360,6 +360,22 @@ def test_command_switches_start_in_the_phase_named(tmp_path):
   assert not (tmp_path / 'x').exists()
 
 
+def test_lp3_low_command_probability_sets_lp3_alone(tmp_path):
+  run_in_process(tmp_path, total_steps=300, low_command_probability=0.5,
+                 lp3_low_command_probability=0.2, curriculum='scaled')
+  config = json.loads((tmp_path / 'config.json').read_text())
+  assert config['lp3_low_command_probability'] == 0.2
+  assert [p['low_command_probability'] for p in config['phases']] == [0.5, 0.5, 0.2]
+  args = options.RunOptions(lp3_low_command_probability=0.0)  # LP3 alone, every phase else
+  assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0, 0, 0]
+  args = options.RunOptions(low_command_probability=0.4, without_lp2=True)
+  assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0.4] * 2
+  for bad in (-0.1, 1.5):
+    with pytest.raises(ValueError, match=r'low command probability must be in \[0, 1\]'):
+      run_in_process(tmp_path / 'x', total_steps=100, lp3_low_command_probability=bad)
+  assert not (tmp_path / 'x').exists()
+
+
 def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
   run_in_process(tmp_path, total_steps=300, lp3_omega_v_range=['0', '2.93'],
                  fixed_omega_v_range=['0.5', '1'], curriculum='scaled')
@@ -562,6 +578,21 @@ def test_resume_reads_a_checkpoint_written_before_newer_options(tmp_path):
   checkpoint.save(path, state)
   run_in_process(tmp_path, total_steps=300, resume=True, step_height_range=(0.0, 0.01))
   assert checkpoint.load(path)['step'] == 300
+
+
+def test_resume_gives_old_phases_the_runs_low_command_share(tmp_path):
+  """A checkpoint from before phases had a low-command share: the run's was every phase's."""
+  run_in_process(tmp_path, total_steps=200, low_command_probability=0.5)
+  path = str(tmp_path / 'checkpoint.pt')
+  state = checkpoint.load(path)
+  for phase in state['config']['phases']:
+    del phase['low_command_probability']
+  checkpoint.save(path, state)
+  run_in_process(tmp_path, total_steps=300, resume=True, low_command_probability=0.5)
+  assert checkpoint.load(path)['step'] == 300
+  with pytest.raises(ValueError, match='phases'):  # the share of LP3 alone is another run
+    run_in_process(tmp_path, total_steps=400, resume=True, low_command_probability=0.5,
+                   lp3_low_command_probability=0.2)
 
 
 def test_flags_set_in_code_override_the_recipe():
