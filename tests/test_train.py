@@ -366,7 +366,7 @@ def test_lp3_low_command_probability_sets_lp3_alone(tmp_path):
   config = json.loads((tmp_path / 'config.json').read_text())
   assert config['lp3_low_command_probability'] == 0.2
   assert [p['low_command_probability'] for p in config['phases']] == [0.5, 0.5, 0.2]
-  args = options.RunOptions(lp3_low_command_probability=0.0)  # LP3 alone, every phase else
+  args = options.RunOptions(lp3_low_command_probability=0.0)  # given at 0, it is still LP3's
   assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0, 0, 0]
   args = options.RunOptions(low_command_probability=0.4, without_lp2=True)
   assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0.4] * 2
