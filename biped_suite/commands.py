@@ -48,7 +48,8 @@ class Schedule:
     return float(np.interp(time, self._times, self._values))
 
 
-def _check_probability(name, value):
+def check_probability(name, value):
+  """`value` as a float, if it is a share in [0, 1]; else ValueError naming it."""
   if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
     raise ValueError(f'{name} must be in [0, 1], got {value!r}')
   return float(value)
@@ -77,10 +78,10 @@ class Uniform:
     self.low, self.high = low, high
 
   def set_low_probability(self, low_probability):
-    self.low_probability = _check_probability('low_probability', low_probability)
+    self.low_probability = check_probability('low_probability', low_probability)
 
   def set_switch_probability(self, switch_probability):
-    self.switch_probability = _check_probability('switch_probability', switch_probability)
+    self.switch_probability = check_probability('switch_probability', switch_probability)
 
   def initialize_episode(self, random_state):
     # Without a low share or switches no extra number is drawn: the paper's stream stays.

@@ -2,6 +2,7 @@
 
 import dataclasses
 
+from biped_suite.commands import check_probability
 from biped_suite.rewards import RewardWeights
 
 
@@ -71,11 +72,13 @@ class Curriculum:
   def with_low_commands(self, probability, names):
     """The curriculum with a share `probability` of episodes at the lowest ω_v in the phases
     `names`."""
-    return self._replaced(names, low_command_probability=_share('low command', probability))
+    return self._replaced(names, low_command_probability=check_probability(
+        'low command probability', probability))
 
   def with_command_switches(self, probability, names):
     """The curriculum with a share `probability` of switch episodes in the phases `names`."""
-    return self._replaced(names, command_switch_probability=_share('command switch', probability))
+    return self._replaced(names, command_switch_probability=check_probability(
+        'command switch probability', probability))
 
   def _replaced(self, names, **changes):
     unknown = set(names) - set(self.names)
@@ -83,12 +86,6 @@ class Curriculum:
       raise ValueError(f'no phases {sorted(unknown)}; phases are {self.names}')
     return Curriculum(tuple(dataclasses.replace(phase, **changes) if phase.name in names
                             else phase for phase in self.phases))
-
-
-def _share(name, probability):
-  if not 0 <= probability <= 1:
-    raise ValueError(f'{name} probability must be in [0, 1], got {probability}')
-  return probability
 
 
 _LP1_WEIGHTS = RewardWeights(omega_E=0.06, omega_l=0.2, omega_s=0.0, C1=1.0, C2=1.0, C3=0.5)
