@@ -51,6 +51,8 @@ BEST = 'best.safetensors'  # the first evaluated actor that passes the gate
 def build_curriculum(args):
   """Table 2 with the ablations `args` ask for."""
   schedule = curriculum.PAPER
+  if args.phase_ends:
+    schedule = schedule.with_end_steps((*args.phase_ends, args.total_steps))
   if args.omega_v_range and (args.fixed_omega_v_range or args.lp3_omega_v_range):
     raise ValueError('--omega_v_range sets every phase: pass it or --fixed_omega_v_range and '
                      '--lp3_omega_v_range, not both')

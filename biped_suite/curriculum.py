@@ -62,6 +62,16 @@ class Curriculum:
       kept[-1] = dataclasses.replace(kept[-1], end_step=self.total_steps)
     return Curriculum(tuple(kept))
 
+  def with_end_steps(self, end_steps):
+    """The curriculum with its phases ending at `end_steps` [steps], one per phase in order."""
+    if len(end_steps) != len(self.phases):
+      raise ValueError(f'{len(self.phases)} phases need {len(self.phases)} end steps, got '
+                       f'{end_steps}')
+    if any(step != int(step) for step in end_steps):
+      raise ValueError(f'phase end steps must be whole steps, got {end_steps}')
+    return Curriculum(tuple(dataclasses.replace(phase, end_step=int(step))
+                            for phase, step in zip(self.phases, end_steps)))
+
   def with_omega_v_range(self, omega_v_range, names):
     """The curriculum with the ω_v range of the phases `names` replaced (Fig. 13C, D)."""
     low, high = omega_v_range

@@ -43,6 +43,20 @@ def test_ablations_of_figure_13():
     curriculum.PAPER.with_omega_v_range((2.0, 1.0), ('LP1',))
 
 
+def test_phase_end_steps_can_be_set():
+  early = curriculum.PAPER.with_end_steps((150_000, 600_000, 3_000_000))
+  assert [early.phase_at(s).name for s in (149_999, 150_000, 599_999, 600_000)] == [
+      'LP1', 'LP2', 'LP2', 'LP3']
+  assert early.total_steps == 3_000_000
+  assert early.phases[2].weights == curriculum.PAPER.phases[2].weights
+  with pytest.raises(ValueError, match='3 phases need 3 end steps'):
+    curriculum.PAPER.with_end_steps((150_000, 600_000))
+  with pytest.raises(ValueError, match='whole steps'):
+    curriculum.PAPER.with_end_steps((150_000.5, 600_000, 3_000_000))
+  with pytest.raises(ValueError, match='increasing'):
+    curriculum.PAPER.with_end_steps((150_000, 3_000_000, 3_000_000))
+
+
 def test_bad_curricula_and_weights_are_rejected():
   with pytest.raises(ValueError, match='increasing'):
     curriculum.Curriculum(curriculum.PAPER.phases[::-1])

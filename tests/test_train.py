@@ -3,7 +3,9 @@
 import csv
 import dataclasses
 import json
+import logging
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -373,6 +375,32 @@ def test_lp3_low_command_probability_sets_lp3_alone(tmp_path):
   for bad in (-0.1, 1.5):
     with pytest.raises(ValueError, match=r'low command probability must be in \[0, 1\]'):
       run_in_process(tmp_path / 'x', total_steps=100, lp3_low_command_probability=bad)
+  assert not (tmp_path / 'x').exists()
+
+
+def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
+  caplog.set_level(logging.INFO)
+  run_in_process(tmp_path, total_steps=300, phase_ends=['20', '100'], curriculum='scaled')
+  config = json.loads((tmp_path / 'config.json').read_text())
+  assert [p['end_step'] for p in config['phases']] == [20, 100, 300]
+  # The phase of each episode is the one at its first step (LP2 is skipped if no episode starts
+  # in it).
+  def phase(step):
+    return 'LP1' if step < 20 else 'LP2' if step < 100 else 'LP3'
+  changes = [re.fullmatch(r'step (\d+): (LP\d) -> (LP\d)', m) for m in caplog.messages]
+  changes = [(int(m[1]), m[2], m[3]) for m in changes if m]
+  assert changes and changes[-1][2] == 'LP3'
+  for (step, old, new), before in zip(changes, [0] + [c[0] for c in changes]):
+    assert (old, new) == (phase(before), phase(step))
+  for paper in ('paper', 'scaled'):  # the ends replace either schedule
+    args = options.RunOptions(total_steps=3_000_000, curriculum=paper,
+                              phase_ends=(150_000, 600_000))
+    assert [p.end_step for p in train.build_curriculum(args).phases] == [
+        150_000, 600_000, 3_000_000]
+  for bad, message in ((['100', '400'], 'increasing'), (['50.5', '100'], 'whole steps'),
+                       (['200', '100'], 'phase_ends is two numbers')):
+    with pytest.raises(ValueError, match=message):
+      run_in_process(tmp_path / 'x', total_steps=300, phase_ends=bad)
   assert not (tmp_path / 'x').exists()
 
 
