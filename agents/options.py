@@ -43,7 +43,7 @@ class RunOptions:
       'scaled: the same phase shares stretched to --total_steps.', choices=('paper', 'scaled'))
   phase_ends: tuple = option(
       (), 'lp1_end,lp2_end [steps]: LP1 ends and LP2 ends (LP3 starts) at these steps, and LP3 '
-      'runs to --total_steps, in place of --curriculum\'s schedule.')
+      "runs to --total_steps, in place of --curriculum's schedule.")
   symmetry: str = option(
       'reward', 'f_sym (Eq. 7) added to the reward as the paper does, as an actor mirror loss '
       '(Yu et al. 2018), or not at all.', choices=('reward', 'loss', 'off'))

@@ -392,8 +392,8 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
   assert changes and changes[-1][2] == 'LP3'
   for (step, old, new), before in zip(changes, [0] + [c[0] for c in changes]):
     assert (old, new) == (phase(before), phase(step))
-  for paper in ('paper', 'scaled'):  # the ends replace either schedule
-    args = options.RunOptions(total_steps=3_000_000, curriculum=paper,
+  for schedule in ('paper', 'scaled'):  # the ends replace either schedule
+    args = options.RunOptions(total_steps=3_000_000, curriculum=schedule,
                               phase_ends=(150_000, 600_000))
     assert [p.end_step for p in train.build_curriculum(args).phases] == [
         150_000, 600_000, 3_000_000]
