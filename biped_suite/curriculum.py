@@ -67,7 +67,7 @@ class Curriculum:
     if len(end_steps) != len(self.phases):
       raise ValueError(f'{len(self.phases)} phases need {len(self.phases)} end steps, got '
                        f'{end_steps}')
-    if any(step != int(step) for step in end_steps):
+    if not all(float(step).is_integer() for step in end_steps):  # nor inf or nan
       raise ValueError(f'phase end steps must be whole steps, got {end_steps}')
     return Curriculum(tuple(dataclasses.replace(phase, end_step=int(step))
                             for phase, step in zip(self.phases, end_steps)))

@@ -51,8 +51,9 @@ def test_phase_end_steps_can_be_set():
   assert early.phases[2].weights == curriculum.PAPER.phases[2].weights
   with pytest.raises(ValueError, match='3 phases need 3 end steps'):
     curriculum.PAPER.with_end_steps((150_000, 600_000))
-  with pytest.raises(ValueError, match='whole steps'):
-    curriculum.PAPER.with_end_steps((150_000.5, 600_000, 3_000_000))
+  for not_whole in (150_000.5, float('inf'), float('nan')):
+    with pytest.raises(ValueError, match='whole steps'):
+      curriculum.PAPER.with_end_steps((not_whole, 600_000, 3_000_000))
   with pytest.raises(ValueError, match='increasing'):
     curriculum.PAPER.with_end_steps((150_000, 3_000_000, 3_000_000))
 
