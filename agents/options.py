@@ -86,6 +86,9 @@ class RunOptions:
       (), 'low,high [m/s]: start each training episode at a forward hip speed drawn from '
       '[low, high] in place of --initial_speed (default: every episode at --initial_speed, as '
       'the paper); evaluations start at --initial_speed.')
+  lp3_initial_speed_range: tuple = option(
+      (), "low,high [m/s]: the start speed range of LP3's training episodes alone (default: "
+      'the start of the other phases).')
   initial_leg_split: float = option(0.2, 'φ_r = −φ_l at reset [rad].', task=True)
   hip_spring: str = option('leg_to_hip', 'Hip spring layout.', task=True,
                            choices=('leg_to_hip', 'leg_to_leg'))

@@ -65,6 +65,8 @@ def build_curriculum(args):
     schedule = schedule.with_low_commands(args.low_command_probability, schedule.names)
   if args.lp3_low_command_probability is not None:
     schedule = schedule.with_low_commands(args.lp3_low_command_probability, ('LP3',))
+  if args.lp3_initial_speed_range:
+    schedule = schedule.with_initial_speeds(args.lp3_initial_speed_range, ('LP3',))
   if args.command_switch_probability:
     first = schedule.names.index(args.command_switch_from)
     schedule = schedule.with_command_switches(args.command_switch_probability,

@@ -1,6 +1,8 @@
 """Table 2 as data: the learning phases LP1–LP3 and their reward weights."""
 
 import dataclasses
+import math
+from typing import Optional
 
 from biped_suite.commands import check_probability
 from biped_suite.rewards import RewardWeights
@@ -17,6 +19,19 @@ class Phase:
   low_command_probability: float = 0.0
   # Share of episodes whose ω_v ramps once to a second draw (`commands.Uniform`); 0 in Table 2.
   command_switch_probability: float = 0.0
+  # (low, high) [m/s] that each episode's start speed is drawn from, in place of the task's
+  # own start (`tasks.Train`); None in Table 2.
+  initial_speed_range: Optional[tuple] = None
+
+
+def check_speed_range(initial_speed_range):
+  """`initial_speed_range` as (low, high) floats [m/s], if finite with low <= high; else
+  ValueError."""
+  low, high = (float(v) for v in initial_speed_range)
+  if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+    raise ValueError(f'initial_speed_range must be finite, low <= high [m/s], got '
+                     f'{initial_speed_range!r}')
+  return low, high
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +104,11 @@ class Curriculum:
     """The curriculum with a share `probability` of switch episodes in the phases `names`."""
     return self._replaced(names, command_switch_probability=check_probability(
         'command switch probability', probability))
+
+  def with_initial_speeds(self, initial_speed_range, names):
+    """The curriculum with each episode's start speed drawn from `initial_speed_range`
+    (low, high) [m/s] in the phases `names`."""
+    return self._replaced(names, initial_speed_range=check_speed_range(initial_speed_range))
 
   def _replaced(self, names, **changes):
     unknown = set(names) - set(self.names)

@@ -191,13 +191,10 @@ def initial_speeds(initial_speed, initial_speed_range):
   would silently replace, raises ValueError."""
   if initial_speed_range is None:
     return None
-  low, high = (float(v) for v in initial_speed_range)
-  if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-    raise ValueError(f'initial_speed_range must be finite, low <= high [m/s], got '
-                     f'{initial_speed_range!r}')
+  speeds = curriculum.check_speed_range(initial_speed_range)
   if initial_speed != INITIAL_SPEED:
     raise ValueError('pass initial_speed or initial_speed_range, not both')
-  return low, high
+  return speeds
 
 
 class Train(Locomotion):
@@ -229,6 +226,7 @@ class Train(Locomotion):
     super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability,
                                               command_switch_probability),
                      weights=weights, arena=arena, **kwargs)
+    self._own_start = (self._initial_speed, self._initial_speeds)  # a phase's range replaces
 
   def initialize_episode(self, physics, random_state):
     if isinstance(self.arena, arenas.SteppedTerrain):
@@ -240,8 +238,13 @@ class Train(Locomotion):
   def set_phase(self, phase):
     """Switches to a `curriculum.Phase`: its reward weights at once, its ω_v range and shares
     of low-command and switch episodes from the next episode's draw (they replace the
-    constructor's). Call it between episodes."""
+    constructor's), and its start speed range if it has one (else the constructor's start).
+    Call it between episodes."""
     self.command.set_range(*phase.omega_v_range)
     self.command.set_low_probability(phase.low_command_probability)
     self.command.set_switch_probability(phase.command_switch_probability)
     self.weights = phase.weights
+    if phase.initial_speed_range is None:
+      self._initial_speed, self._initial_speeds = self._own_start
+    else:
+      self._initial_speeds = tuple(phase.initial_speed_range)

@@ -168,6 +168,17 @@ def test_low_command_shares_are_set_per_phase_and_by_the_train_task():
   assert abs(np.mean(np.array(values) == 1.0) - 0.2) < 0.05
 
 
+def test_start_speed_ranges_are_set_per_phase():
+  starts = curriculum.PAPER.with_initial_speeds(['0', '2.5'], ('LP3',))
+  assert [p.initial_speed_range for p in starts.phases] == [None, None, (0.0, 2.5)]
+  for bad, message in (((0.5, 0.1), 'low <= high'), ((0.0, float('inf')), 'finite'),
+                       ((0.0, float('nan')), 'finite')):
+    with pytest.raises(ValueError, match=message):
+      curriculum.PAPER.with_initial_speeds(bad, ('LP3',))
+  with pytest.raises(ValueError, match='no phases'):
+    curriculum.PAPER.with_initial_speeds((0.0, 1.0), ('LP4',))
+
+
 def test_command_switches_are_set_per_phase():
   switching = curriculum.PAPER.with_command_switches(0.3, ('LP2', 'LP3'))
   assert [p.command_switch_probability for p in switching.phases] == [0.0, 0.3, 0.3]

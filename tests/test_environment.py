@@ -380,6 +380,25 @@ def test_training_from_a_moving_start_draws_a_speed_per_episode_from_the_seed():
                task_kwargs={'initial_speed_range': (0.0, 0.5), 'initial_speed': 0.3})
 
 
+@pytest.mark.parametrize('own_start', [dict(initial_speed=0.3),
+                                       dict(initial_speed_range=(0.1, 0.2))])
+def test_a_phase_start_speed_range_replaces_the_task_start_until_a_phase_without_one(own_start):
+  env = suite.load('passive_biped', 'train', task_kwargs=dict(random=0, **own_start))
+  low, high = own_start.get('initial_speed_range', (0.3, 0.3))
+  lp2, lp3 = curriculum.PAPER.with_initial_speeds((1.0, 2.5), ('LP3',)).phases[1:]
+  def start_speeds():
+    found = []
+    for _ in range(5):
+      env.reset()
+      found.append(float(signals.x_dot(env.physics)))
+    return found
+  env.task.set_phase(lp3)
+  fast = start_speeds()
+  assert all(1.0 <= v <= 2.5 for v in fast) and len(set(fast)) == 5
+  env.task.set_phase(lp2)
+  assert all(low - 1e-9 <= v <= high + 1e-9 for v in start_speeds())
+
+
 def test_signals_read_the_named_joints_right_leg_first(env):
   physics = env.physics
   env.step(np.array([0.5, -0.3]))

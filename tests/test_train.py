@@ -404,6 +404,16 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
   assert not (tmp_path / 'x').exists()
 
 
+def test_lp3_initial_speed_range_sets_lp3_alone(tmp_path):
+  args = options.RunOptions(initial_speed_range=(0.0, 0.5), lp3_initial_speed_range=(0.0, 2.5))
+  assert [p.initial_speed_range for p in train.build_curriculum(args).phases] == [
+      None, None, (0.0, 2.5)]
+  assert train.task_kwargs(args)['initial_speed_range'] == (0.0, 0.5)  # LP1 and LP2's start
+  with pytest.raises(ValueError, match='finite'):
+    run_in_process(tmp_path / 'x', total_steps=300, lp3_initial_speed_range=['0', 'inf'])
+  assert not (tmp_path / 'x').exists()
+
+
 def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
   run_in_process(tmp_path, total_steps=300, lp3_omega_v_range=['0', '2.93'],
                  fixed_omega_v_range=['0.5', '1'], curriculum='scaled')
