@@ -346,14 +346,19 @@ def test_training_on_random_steps_draws_a_height_per_episode_from_the_seed():
     env.task.arena.set_step_height(env.physics, 0.005)
 
 
+def reset_speeds(env, episodes=5):
+  """The forward hip speed [m/s] at the start of each of `episodes` resets of `env`."""
+  found = []
+  for _ in range(episodes):
+    env.reset()
+    found.append(float(signals.x_dot(env.physics)))
+  return found
+
+
 def test_training_from_a_moving_start_draws_a_speed_per_episode_from_the_seed():
-  def start_speeds(seed, episodes=5, **kwargs):
-    env = suite.load('passive_biped', 'train', task_kwargs=dict(random=seed, **kwargs))
-    found = []
-    for _ in range(episodes):
-      env.reset()
-      found.append(float(signals.x_dot(env.physics)))
-    return found
+  def start_speeds(seed, **kwargs):
+    return reset_speeds(suite.load('passive_biped', 'train',
+                                   task_kwargs=dict(random=seed, **kwargs)))
   first = start_speeds(1, initial_speed_range=(0.1, 0.5))
   assert first == start_speeds(1, initial_speed_range=(0.1, 0.5)) and first != start_speeds(
       2, initial_speed_range=(0.1, 0.5))
@@ -386,17 +391,11 @@ def test_a_phase_start_speed_range_replaces_the_task_start_until_a_phase_without
   env = suite.load('passive_biped', 'train', task_kwargs=dict(random=0, **own_start))
   low, high = own_start.get('initial_speed_range', (0.3, 0.3))
   lp2, lp3 = curriculum.PAPER.with_initial_speeds((1.0, 2.5), ('LP3',)).phases[1:]
-  def start_speeds():
-    found = []
-    for _ in range(5):
-      env.reset()
-      found.append(float(signals.x_dot(env.physics)))
-    return found
   env.task.set_phase(lp3)
-  fast = start_speeds()
+  fast = reset_speeds(env)
   assert all(1.0 <= v <= 2.5 for v in fast) and len(set(fast)) == 5
   env.task.set_phase(lp2)
-  assert all(low - 1e-9 <= v <= high + 1e-9 for v in start_speeds())
+  assert all(low - 1e-9 <= v <= high + 1e-9 for v in reset_speeds(env))
 
 
 def test_signals_read_the_named_joints_right_leg_first(env):
