@@ -1,4 +1,6 @@
-"""The SAC agent for the passive biped (torch); it uses the suite through dm_env only."""
+"""The SAC agent for the passive biped (torch). It steps the suite through `suite.load` and
+dm_env's TimeStep, and reads only the suite's public names (observation layout, mirror maps,
+actuator scale, default starts)."""
 
 from agents import triton_isolation
 

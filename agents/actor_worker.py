@@ -13,8 +13,8 @@ in between), the caller computes it and the worker goes straight to the actor: a
 semaphore goes to whichever side tries first. The numbers are those of `SAC.update`, bit for
 bit (`tests/test_actor_worker.py`); the work is only spread over two cores.
 
-Hand-offs are POSIX semaphores, tried in a spin before blocking: a try is ~1 µs, where a pipe's
-round trip costs ~76 µs on a 2-core Xeon CPU (BUILD_NOTES, *the update on both cores*). A side
+Hand-offs are POSIX semaphores, tried in a spin before blocking: a try costs a small fraction
+of a pipe's round trip (BUILD_NOTES, *the update on both cores*). A side
 that has waited `SPIN_S` blocks, so the worker sleeps while the trainer evaluates or writes a
 checkpoint.
 """

@@ -24,13 +24,13 @@ from agents import malloc, options, train
 from agents.actor_worker import ActorWorker, Updates
 from agents.collector import Collector
 from agents.replay import Replay
-from agents.sac import SAC
-from biped_suite import curriculum
+from agents.sac import SAC, Config
+from biped_suite import ACTION_SIZE, OBSERVATION_SIZE, curriculum
 
 _UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
 _TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
 
-OBS, ACT, HIDDEN, BATCH = 14, 2, 100, 256
+OBS, ACT, HIDDEN, BATCH = OBSERVATION_SIZE, ACTION_SIZE, Config.hidden, Config.batch_size
 
 
 def this_agent_rate(updates, with_worker):

@@ -41,9 +41,8 @@ _MIRROR = (np.asarray(observation.MIRROR_OBSERVATION_PERMUTATION),
 class ActorCopy:
   """The actor's distribution in numpy, on a copy of the learner's flat actor parameters.
 
-  For the one or two rows of an environment step, numpy's per-operation cost is a fifth of
-  torch's: 25–32 µs against 152–172 µs for the action and f_sym (BUILD_NOTES, *the
-  environment step's actor in numpy*).
+  For the one or two rows of an environment step, numpy's per-operation cost is a fraction of
+  torch's (BUILD_NOTES, *the environment step's actor in numpy*).
   The layout is `Actor`'s: per layer, the weight (outputs, inputs), then the bias.
   """
 
@@ -86,7 +85,7 @@ class Collector:
       symmetry_reward: add support_scale(ω_v)·ω_s·f_sym (Eq. 7) to each reward.
     """
     self._env = suite.load('passive_biped', 'train', task_kwargs=dict(random=seed, **task_kwargs))
-    self._normalise = task_kwargs.get('normalise', True)
+    self._normalise = self._env.task.normalise  # the task's 1/(1+ω_v), so that f_sym shares it
     self._symmetry_reward = symmetry_reward
     self._omega_s = 0.0
     self._actor = ActorCopy(hidden)
@@ -138,7 +137,7 @@ class Collector:
     time_step = self._env.step(action)
     reward = time_step.reward
     if symmetric:
-      reward += (rewards.support_scale(float(obs[-1]), self._normalise) * self._omega_s
+      reward += (rewards.support_scale(float(obs[biped_suite.OMEGA_V]), self._normalise) * self._omega_s
                  * float(f_sym_of(np.tanh(mean), _MIRROR[1])[0]))
     next_obs = biped_suite.flatten(time_step.observation).astype(np.float32)
     packed = np.concatenate([obs, action, [reward], next_obs,

@@ -34,14 +34,14 @@ def run_episode(env, policy, until=None, recorder=None):
   time_step = env.reset()
   state = biped_suite.flatten(time_step.observation)
   if recorder is not None:
-    recorder.record(env.physics, state[-1])
+    recorder.record(env.physics, state[biped_suite.OMEGA_V])
   episode_return, steps = 0.0, 0
   while not time_step.last():
     time_step = env.step(policy(state))
     episode_return += time_step.reward
     steps += 1
     if recorder is not None:
-      recorder.record(env.physics, state[-1])
+      recorder.record(env.physics, state[biped_suite.OMEGA_V])
     state = biped_suite.flatten(time_step.observation)
     if until is not None and until(env):
       break

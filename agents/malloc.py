@@ -3,10 +3,9 @@
 By default glibc serves large blocks (from 128 KiB, a threshold it moves as it goes) with
 their own `mmap` and hands them back to the OS when freed, and trims the free top of its
 heap. The next tensor of that size then page-faults its memory in again, page by page. A SAC
-update allocates and frees a few MB of activations, and in `agents.train` this came to about
-400 page faults and 0.6 ms a step (measured with `ru_minflt` and `python -m agents.benchmark`;
-see BUILD_NOTES). `keep_freed_memory()` fixes both thresholds, so freed memory stays in the
-heap and is reused.
+update allocates and frees a few MB of activations, so in `agents.train` every step
+page-faulted them in again (BUILD_NOTES, *page faults*). `keep_freed_memory()` fixes both
+thresholds, so freed memory stays in the heap and is reused.
 """
 
 import ctypes

@@ -9,6 +9,7 @@ paper's literal reading (§2.3, Table 2); a recipe (`RECIPES`) is a set of chang
 import dataclasses
 from typing import Optional
 
+from agents.sac import Config
 from biped_suite import tasks
 from biped_suite.commands import RAMP_DURATION, SWITCH_WINDOW
 
@@ -49,13 +50,13 @@ class RunOptions:
       '(Yu et al. 2018), or not at all.', choices=('reward', 'loss', 'off'))
   learning_starts: int = option(5_000, 'Uniform random actions before learning starts.')
   replay_size: int = option(1_000_000, 'Replay capacity: the most recent transitions.')
-  batch_size: int = option(256, 'Mini-batch size.')
-  hidden: int = option(100, 'Units in each of the two hidden layers.')
-  gamma: float = option(0.99, 'Discount γ.')
-  alpha: float = option(0.2, 'Entropy temperature α (initial value with --autotune).')
-  autotune: bool = option(False, 'Tune α towards entropy −2.')
-  tau: float = option(0.005, 'Polyak rate of the target critics.')
-  lr: float = option(3e-4, 'Adam learning rate of actor and critics.')
+  batch_size: int = option(Config.batch_size, 'Mini-batch size.')
+  hidden: int = option(Config.hidden, 'Units in each of the two hidden layers.')
+  gamma: float = option(Config.gamma, 'Discount γ.')
+  alpha: float = option(Config.alpha, 'Entropy temperature α (initial value with --autotune).')
+  autotune: bool = option(Config.autotune, 'Tune α towards entropy −2.')
+  tau: float = option(Config.tau, 'Polyak rate of the target critics.')
+  lr: float = option(Config.actor_lr, 'Adam learning rate of actor and critics.')
   normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).', task=True)
   fixed_omega_v_range: tuple = option((), 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
   omega_v_range: tuple = option((), 'low,high: ω_v range of every phase (default: Table 2).')
@@ -81,7 +82,8 @@ class RunOptions:
   without_lp2: bool = option(False, 'Drop LP2 (Fig. 13E).')
   forward_threshold: float = option(0.0, 'f_forward = −C1 when ẋ is below this [m/s].',
                                     task=True)
-  initial_speed: float = option(0.0, 'Forward hip speed at reset [m/s].', task=True)
+  initial_speed: float = option(tasks.INITIAL_SPEED, 'Forward hip speed at reset [m/s].',
+                                task=True)
   initial_speed_range: tuple = option(
       (), 'low,high [m/s]: start each training episode at a forward hip speed drawn from '
       '[low, high] in place of --initial_speed (default: every episode at --initial_speed, as '
@@ -89,7 +91,8 @@ class RunOptions:
   lp3_initial_speed_range: tuple = option(
       (), "low,high [m/s]: the start speed range of LP3's training episodes alone (default: "
       'the start of the other phases).')
-  initial_leg_split: float = option(0.2, 'φ_r = −φ_l at reset [rad].', task=True)
+  initial_leg_split: float = option(tasks.INITIAL_LEG_SPLIT, 'φ_r = −φ_l at reset [rad].',
+                                    task=True)
   hip_spring: str = option('leg_to_hip', 'Hip spring layout.', task=True,
                            choices=('leg_to_hip', 'leg_to_leg'))
   step_height_range: tuple = option(

@@ -12,8 +12,8 @@ class Replay:
     if capacity < 1:
       raise ValueError(f'capacity must be >= 1, got {capacity}')
     self.capacity = int(capacity)
-    # One row per transition, so that a batch is one gather (about a quarter of the time of
-    # a gather per field); each field is a view of its columns, reward and discount of one.
+    # One row per transition, so that a batch is one gather, not one per field (BUILD_NOTES);
+    # each field is a view of its columns, reward and discount of one.
     self.data = torch.zeros(capacity, 2 * obs_size + action_size + 2)
     self._columns = []
     start = 0

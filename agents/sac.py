@@ -97,16 +97,16 @@ def log_one_minus_tanh_squared(u):
 class TwinQ(nn.Module):
   """Two Q(s, a) networks evaluated together: weights are stacked along a leading axis of 2."""
 
-  def __init__(self, obs_size, action_size, hidden, n=2):
+  def __init__(self, obs_size, action_size, hidden):
     super().__init__()
     sizes = [obs_size + action_size, hidden, hidden, 1]
     self.weights = nn.ParameterList()
     self.biases = nn.ParameterList()
     for fan_in, fan_out in zip(sizes, sizes[1:]):
-      layers = [nn.Linear(fan_in, fan_out) for _ in range(n)]  # PyTorch's default init
+      layers = [nn.Linear(fan_in, fan_out) for _ in range(2)]  # PyTorch's default init
       self.weights.append(nn.Parameter(torch.stack([l.weight.T.detach() for l in layers])))
       self.biases.append(nn.Parameter(torch.stack([l.bias[None].detach() for l in layers])))
-    # (weight, bias) per layer as a plain list: iterating a ParameterList costs ~10 µs a pass.
+    # (weight, bias) per layer as a plain list: iterating a ParameterList is slow per pass.
     self.layers = list(zip(self.weights, self.biases))
 
   def forward(self, obs, action):
@@ -252,8 +252,8 @@ class SAC:
 def draw_noise(agent, batch, omega_s):
   """(ε for ã ~ π(·|s), ε' for a' ~ π(·|s')), standard normal (batch, action_size) each, in
   one draw from torch's global stream. With the mirror loss (ω_s > 0) the draw also covers the
-  Ψ_o(s) rows, which use no noise, so that the stream does not depend on where an update's
-  parts run."""
+  Ψ_o(s) rows, which use none (`policy_outputs` reads the first `batch` rows): so runs with the
+  mirror loss keep the random stream with which they were recorded."""
   n_policy = batch * (2 if omega_s else 1)  # rows [s; Ψ_o(s) when used]
   noise = torch.randn(n_policy + batch, agent.action_size)
   return noise[:batch], noise[n_policy:]

@@ -290,7 +290,7 @@ class EpisodeStats:
   def add(self, reward, next_obs, updated):
     self.episode_return += reward
     self.episode_length += 1
-    self.abs_x_dot += abs(float(next_obs[0]))
+    self.abs_x_dot += abs(float(next_obs[biped_suite.X_DOT]))
     self.updates += int(updated)
 
   def row(self):
@@ -333,7 +333,7 @@ class Run:
       metrics = metrics if update is None else update
       episode.add(reward, next_obs, update is not None)
       if last:
-        self._log_episode(episode, float(obs[-1]), discount, metrics)
+        self._log_episode(episode, float(obs[biped_suite.OMEGA_V]), discount, metrics)
         episode = EpisodeStats()
       if last or self.step >= total:  # a run may end mid-episode
         self._evaluate_and_checkpoint()

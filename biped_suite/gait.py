@@ -98,18 +98,21 @@ def mean_speed(x, time):
 
 
 def froude(speed, leg_length=LEG_LENGTH):
-  """Fr = ẋ / √(g·l), as §3.3 defines it (the usual Froude number is its square)."""
+  """Fr = ẋ / √(g·l) of a `speed` ẋ [m/s] and `leg_length` l [m], as §3.3 defines it (the
+  usual Froude number is its square)."""
   return speed / np.sqrt(GRAVITY * leg_length)
 
 
 def cost_of_transport(force, h_dot, dt, distance, mass=MASS):
-  """Eq. 8: Σ_j ∫ max(F_j·ḣ_j, 0) dt / (m·g·Δx), from (N, 2) forces [N] and rates [m/s]."""
+  """Eq. 8: Σ_j ∫ max(F_j·ḣ_j, 0) dt / (m·g·Δx), from (N, 2) forces [N] and rates [m/s],
+  the step `dt` [s], the `distance` Δx [m] and the `mass` m [kg]."""
   positive_work = np.sum(np.maximum(np.asarray(force) * np.asarray(h_dot), 0.0)) * dt
   return float(positive_work / (mass * GRAVITY * distance))
 
 
 def variation_of_energy(total_energy, distance, mass=MASS):
-  """Eq. 9: Σ_t |E_t − E_{t−1}| / (m·g·Δx), the total energy's summed absolute change."""
+  """Eq. 9: Σ_t |E_t − E_{t−1}| / (m·g·Δx), the `total_energy` E's [J] summed absolute change
+  over the `distance` Δx [m], for the `mass` m [kg]."""
   return float(np.sum(np.abs(np.diff(total_energy))) / (mass * GRAVITY * distance))
 
 
@@ -154,17 +157,17 @@ def steps_to_converge(contacts, start, gait):
 @dataclasses.dataclass
 class Summary:
   """The §3 measures of one trace."""
-  distance: float
-  duration: float
-  mean_speed: float
-  froude: float
-  ds_ratio: float
-  f_ratio: float
-  gait: str
-  cost_of_transport: float
-  variation_of_energy: float
-  kinetic_potential_correlation: float
-  steps: int
+  distance: float                       # [m] of hip x covered
+  duration: float                       # [s]
+  mean_speed: float                     # [m/s]
+  froude: float                         # Fr = ẋ / √(g·l), dimensionless
+  ds_ratio: float                       # mean double-support share of a gait cycle
+  f_ratio: float                        # mean flight share of a gait cycle
+  gait: str                             # `classify`: 'walk', 'run', 'transient' or 'none'
+  cost_of_transport: float              # Eq. 8, dimensionless
+  variation_of_energy: float            # Eq. 9, dimensionless
+  kinetic_potential_correlation: float  # Pearson r of kinetic and potential energy, single stance
+  steps: int                            # touchdowns counted by `steps`
 
 
 def summarise(trace, skip=0.0):

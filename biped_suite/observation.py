@@ -6,6 +6,8 @@ import numpy as np
 STATE_NAMES = ('x_dot', 'theta', 'theta_dot', 'h_r', 'h_r_dot', 'h_l', 'h_l_dot',
                'phi_r', 'phi_r_dot', 'phi_l', 'phi_l_dot', 'd_r_dot', 'd_l_dot', 'omega_v')
 OBSERVATION_SIZE = len(STATE_NAMES)
+X_DOT = STATE_NAMES.index('x_dot')      # index of ẋ [m/s] in s_t
+OMEGA_V = STATE_NAMES.index('omega_v')  # index of the command ω_v in s_t
 ACTION_SIZE = 2  # (a_r, a_l) ∈ [-1, 1]^2
 
 # Ψ_o: exchange every right-leg entry with its left-leg twin; ẋ, θ, θ̇, ω_v stay.

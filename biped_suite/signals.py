@@ -93,7 +93,7 @@ def joint_reader(field, joint):
   `joint` ('root_x', 'hip_r', ...), for an observable.
 
   Composer reads the 13 observables of s_t every control step, so a reader keeps the MjData
-  array and the joint's address while it is handed the same physics (0.5 µs a read, not 1–1.4).
+  array and the joint's address while it is handed the same physics (BUILD_NOTES).
   """
   cache = [None, None, 0]  # MjData, its `field` array, the joint's address in it
 

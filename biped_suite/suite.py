@@ -33,20 +33,27 @@ def run(**kwargs):
   return command(RUN_COMMAND, **kwargs)
 
 
+def transition_knots(profile, ramp_start=RAMP_START, ramp_duration=RAMP_DURATION):
+  """The (time [s], ω_v) knots of a transition `profile` (§3.5): ω_v ramps 0 -> 2.5, 2.5 -> 0,
+  or 0 -> 2.5 -> 0 in `ramp_duration` [s] from `ramp_start` [s]; two knots per ramp."""
+  if profile not in TRANSITION_PROFILES:
+    raise ValueError(f'profile must be one of {TRANSITION_PROFILES}, got {profile!r}')
+  up, down = RUN_COMMAND, WALK_COMMAND
+  ramp_end = ramp_start + ramp_duration
+  return {
+      'walk_to_run': [(ramp_start, down), (ramp_end, up)],
+      'run_to_walk': [(ramp_start, up), (ramp_end, down)],
+      'walk_run_walk': [(ramp_start, down), (ramp_end, up), (ramp_start + RETURN_DELAY, up),
+                        (ramp_end + RETURN_DELAY, down)],
+  }[profile]
+
+
 def transition(profile='walk_to_run', knots=None, ramp_start=RAMP_START,
                ramp_duration=RAMP_DURATION, **kwargs):
-  """ω_v ramps (§3.5): 0 -> 2.5, 2.5 -> 0, or 0 -> 2.5 -> 0; or any (time [s], ω_v) `knots`."""
+  """The ω_v ramps of a transition `profile` (`transition_knots`), or any (time [s], ω_v)
+  `knots`."""
   if knots is None:
-    if profile not in TRANSITION_PROFILES:
-      raise ValueError(f'profile must be one of {TRANSITION_PROFILES}, got {profile!r}')
-    up, down = RUN_COMMAND, WALK_COMMAND
-    ramp_end = ramp_start + ramp_duration
-    knots = {
-        'walk_to_run': [(ramp_start, down), (ramp_end, up)],
-        'run_to_walk': [(ramp_start, up), (ramp_end, down)],
-        'walk_run_walk': [(ramp_start, down), (ramp_end, up), (ramp_start + RETURN_DELAY, up),
-                          (ramp_end + RETURN_DELAY, down)],
-    }[profile]
+    knots = transition_knots(profile, ramp_start, ramp_duration)
   return tasks.Locomotion(commands.Schedule(knots), **kwargs)
 
 

@@ -26,7 +26,7 @@ FALL_ANGLE = 1.4           # |θ| beyond this [rad] ends the episode with discou
 INITIAL_LEG_SPLIT = 0.2    # φ_r = −φ_l at reset [rad].
 INITIAL_SPEED = 0.0        # ẋ at reset [m/s].
 FINAL_WEIGHTS = curriculum.PAPER.phases[-1].weights  # reward weights of evaluation tasks (LP3).
-# [m] of steps under a training episode: 10 s at 5 m/s, beyond the fastest run seen (4.7 m/s).
+# [m] of steps under a training episode: 10 s at 5 m/s, beyond the agent's running speeds.
 TRAINING_TERRAIN_LENGTH = 60.0
 
 

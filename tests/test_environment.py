@@ -191,18 +191,30 @@ def test_all_tasks_and_domains_are_listed():
 
 
 def test_commands_of_walk_run_and_transition():
-  assert rollout(0, 'walk', 1)[:, 13].tolist() == [0.0, 0.0]
-  assert rollout(0, 'run', 1)[:, 13].tolist() == [2.5, 2.5]
-  assert rollout(0, 'command', 1, omega_v=1.3)[:, 13].tolist() == [1.3, 1.3]
+  assert rollout(0, 'walk', 1)[:, biped_suite.OMEGA_V].tolist() == [0.0, 0.0]
+  assert rollout(0, 'run', 1)[:, biped_suite.OMEGA_V].tolist() == [2.5, 2.5]
+  assert rollout(0, 'command', 1, omega_v=1.3)[:, biped_suite.OMEGA_V].tolist() == [1.3, 1.3]
   with pytest.raises(ValueError, match='omega_v must be a finite number'):
     suite.load('passive_biped', 'command', task_kwargs={'omega_v': -1.0})
   env = suite.load('passive_biped', 'transition', task_kwargs={'ramp_start': 0.1},
                    environment_kwargs={'time_limit': 1.0})
   env.reset()
-  commands = [biped_suite.flatten(env.step(np.zeros(2)).observation)[13] for _ in range(100)]
+  commands = [biped_suite.flatten(env.step(np.zeros(2)).observation)[biped_suite.OMEGA_V]
+              for _ in range(100)]
   assert commands[8] == 0.0                       # t = 0.09 s
   assert commands[39] == pytest.approx(1.25)      # t = 0.40 s, half-way up the 0.6 s ramp
   assert commands[-1] == pytest.approx(2.5)
+
+
+def test_transition_knots_define_each_profile():
+  assert suite.transition_knots('walk_to_run') == [(5.0, 0.0), (5.6, 2.5)]
+  assert suite.transition_knots('run_to_walk', ramp_start=1.0) == [(1.0, 2.5), (1.6, 0.0)]
+  assert suite.transition_knots('walk_run_walk') == [(5.0, 0.0), (5.6, 2.5), (15.0, 2.5),
+                                                     (15.6, 0.0)]
+  with pytest.raises(ValueError, match="'walk_to_run'"):
+    suite.transition_knots('sprint_to_walk')
+  with pytest.raises(ValueError, match="'walk_to_run'"):
+    suite.load('passive_biped', 'transition', task_kwargs={'profile': 'sprint_to_walk'})
 
 
 def test_unknown_names_and_kwargs_are_value_errors_that_list_the_valid_ones():

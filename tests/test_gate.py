@@ -125,6 +125,17 @@ def test_a_failure_from_one_start_fails_that_start_only():
   assert all(result.values()) and len(result) == 11
 
 
+def test_a_trial_succeeds_only_by_covering_its_distance_without_a_fall():
+  assert [trials.success(dict(reached=r, fell=f)) for r, f in ((1, 0), (1, 1), (0, 0), (0, 1))
+          ] == [1, 0, 0, 0]
+
+
+def test_transition_trials_follow_the_suite_s_profiles():
+  assert [trials.ramps(p) for p in trials.TRANSITIONS] == [1, 1, 2]
+  assert [trials.last_ramp_start(p) for p in trials.TRANSITIONS] == [5.0, 5.0, 15.0]
+  assert [trials.transition_trial(p).time_limit for p in trials.TRANSITIONS] == [15.0, 15.0, 25.0]
+
+
 def test_the_gate_runs_from_the_default_start_and_the_policy_s_own(tmp_path):
   own = str(tmp_path / 'own.safetensors')
   policy.save(own, Actor(14, 2, 8), {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'})

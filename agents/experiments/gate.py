@@ -129,7 +129,7 @@ def _steady(rows, name, start):
 def _sweep(rows, start):
   rows = sorted(_select(rows, 'sweep', start, len(SWEEP_COMMANDS)), key=lambda r: r['omega_v'])
   problems = []
-  failed = [r['omega_v'] for r in rows if r['fell'] or not r['reached']]
+  failed = [r['omega_v'] for r in rows if not trials_lib.success(r)]
   if failed:
     problems.append(f'{len(failed)} of {len(rows)} short of {DISTANCE:g} m or fell '
                     f'(ω_v = {", ".join(f"{w:g}" for w in failed[:5])}'
@@ -169,7 +169,7 @@ def _transitions(rows, start):
 def _steps(rows, start, name):
   rows = sorted(_select(rows, 'steps', start, STEP_MAX_MM[name] + 1, commanded=name),
                 key=lambda r: r['step_height_mm'])
-  failed = [r['step_height_mm'] for r in rows if r['fell'] or not r['reached']]
+  failed = [r['step_height_mm'] for r in rows if not trials_lib.success(r)]
   detail = (f'fails at {", ".join(map(str, failed))} mm' if failed
             else f'0–{STEP_MAX_MM[name]} mm crossed')
   return Check(f'steps {name}', start, not failed, detail)

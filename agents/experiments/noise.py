@@ -6,7 +6,7 @@ import numpy as np
 
 from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import Trial, run_trials
+from agents.experiments.trials import Trial, run_trials, success
 from biped_suite import noise, suite
 
 NOISE_GOAL = {'walk': 10.0, 'run': 20.0}  # metres after the noise starts (§3.1)
@@ -24,7 +24,7 @@ def run(policy_path, out, config):
         trials.append(Trial('noise_injection', dict(observation=group, gait=g, start=start),
                             distance=NOISE_GOAL[g], goal_from=start, time_limit=time_limit,
                             seed=seed, label={'gait': g, 'observation': group, 'seed': seed}))
-  per_trial = [dict(row, success=int(row['reached'] and not row['fell']))
+  per_trial = [dict(row, success=success(row))
                for row, _ in run_trials(trials, policy_path, workers, 'noise')]
   csvfile.write(os.path.join(out, 'noise_trials.csv'), per_trial)
   rows = []

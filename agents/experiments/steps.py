@@ -4,7 +4,7 @@ import os
 
 from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import Trial, run_trials
+from agents.experiments.trials import Trial, run_trials, success
 from biped_suite import suite
 
 WALK, RUN = suite.WALK_COMMAND, suite.RUN_COMMAND
@@ -18,7 +18,7 @@ def run(policy_path, out, config):
   trials = [Trial('stepped_terrain', dict(step_height=mm / 1000, command=w), distance=distance,
                   time_limit=time_limit, label={'gait': g, 'step_height_mm': mm})
             for g, w in (('walk', WALK), ('run', RUN)) for mm in range(step_max_mm + 1)]
-  rows = [dict(row, success=int(row['reached'] and not row['fell']))
+  rows = [dict(row, success=success(row))
           for row, _ in run_trials(trials, policy_path, workers, 'steps')]
   csvfile.write(os.path.join(out, 'steps.csv'), rows)
   best = {}

@@ -6,7 +6,7 @@ import numpy as np
 
 from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import (RAMPS, TRANSITIONS, final_gait, ramp_starts,
+from agents.experiments.trials import (TRANSITIONS, final_gait, ramp_starts, ramps,
                                        run_trials, transition_trial)
 from biped_suite import gait
 
@@ -25,8 +25,9 @@ def run(policy_path, out, config):
   for ax, cycle_ax, (row, trace) in zip(axes, cycle_axes, results):
     profile = row['profile']
     # The ramps of the recorded command; one that a fall cut off starts after the trace.
-    ramps = np.append(ramp_starts(trace), [len(trace)] * RAMPS[profile])[:RAMPS[profile]]
-    start = int(ramps[-1])
+    n = ramps(profile)
+    starts = np.append(ramp_starts(trace), [len(trace)] * n)[:n]
+    start = int(starts[-1])
     converge = gait.steps_to_converge(trace.contacts, start, TRANSITIONS[profile])
     csvfile.write(os.path.join(out, f'transition_{profile}.csv'), [
         dict(time=float(t), omega_v=float(w), x_dot=float(v), theta=float(th), phase=p,
@@ -35,11 +36,11 @@ def run(policy_path, out, config):
         for t, w, v, th, p, c, es in zip(trace.time, trace.omega_v, trace.x_dot, trace.theta,
                                          gait.phases(trace.contacts), trace.thigh_com,
                                          trace.energies)])
-    ramp = (f'ramp from {trace.time[ramps[0]]:.1f} s' if ramps[0] < len(trace)
+    ramp = (f'ramp from {trace.time[starts[0]]:.1f} s' if starts[0] < len(trace)
             else 'fell before the ramp')
     plots.plot_energies(ax, trace, f'Fig. 10: {profile} ({ramp})')
     theta_ax.plot(trace.time, trace.theta, label=profile)
-    before = np.arange(len(trace)) < ramps[0]
+    before = np.arange(len(trace)) < starts[0]
     cycle_ax.plot(trace.thigh_com[before, 0, 0], trace.thigh_com[before, 0, 1], lw=0.8,
                   label='before')
     cycle_ax.plot(trace.thigh_com[~before, 0, 0], trace.thigh_com[~before, 0, 1], lw=0.8,

@@ -25,7 +25,6 @@ class ExperimentError(ValueError):
 
 
 TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
-RAMPS = {'walk_to_run': 1, 'run_to_walk': 1, 'walk_run_walk': 2}  # ramps of each profile
 FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 
 
@@ -80,6 +79,11 @@ def run_trial(trial, policy=None):
   row = dict(trial.label, distance=episode.distance, duration=episode.duration,
              fell=int(episode.fell), covered=covered, reached=int(covered >= trial.distance))
   return row, recorder.trace()
+
+
+def success(row):
+  """1 if a trial's result `row` covered its distance without a fall, else 0."""
+  return int(row['reached'] and not row['fell'])
 
 
 class TrialRunner:
@@ -142,10 +146,15 @@ def measure(row, trace, skip):
   return {**row, **summary}
 
 
+def ramps(profile):
+  """The number of ω_v ramps of a transition `profile`, by its definition in the suite."""
+  return len(suite.transition_knots(profile)) // 2
+
+
 def last_ramp_start(profile):
   """[s] at which the last ramp of a transition `profile` starts, by its definition in the
   suite: what a trial needs before it runs."""
-  return suite.RAMP_START + (suite.RETURN_DELAY if profile == 'walk_run_walk' else 0.0)
+  return suite.transition_knots(profile)[-2][0]
 
 
 def ramp_starts(trace):
