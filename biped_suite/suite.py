@@ -4,7 +4,7 @@ import inspect
 
 from dm_control import composer
 
-from biped_suite import arenas, commands, noise, tasks
+from biped_suite import arenas, commands, noise, tasks, walker
 
 DOMAIN = 'passive_biped'
 EPISODE_SECONDS = 10.0      # 1000 control steps of 10 ms, the paper's episode.
@@ -16,6 +16,9 @@ RETURN_DELAY = 10.0         # [s] between the two ramps of walk -> run -> walk.
 NOISE_START = 3.0           # [s] of clean observations before noise starts.
 TRANSITION_PROFILES = ('walk_to_run', 'run_to_walk', 'walk_run_walk')
 ENVIRONMENT_KWARGS = ('time_limit',)
+# task_kwargs that build the walker, `walker.PassiveBiped` (the hip springs of Table 1).
+WALKER_KWARGS = tuple(name for name in inspect.signature(walker.PassiveBiped._build).parameters
+                      if name not in ('self', 'name'))
 
 
 def command(omega_v=WALK_COMMAND, **kwargs):
@@ -91,7 +94,8 @@ def _task_parameters(builder):
   own = [name for name, p in inspect.signature(builder).parameters.items()
          if p.kind is not p.VAR_KEYWORD]
   shared = [name for name in inspect.signature(tasks.Locomotion).parameters
-            if name not in ('command', 'arena', 'observation_noise')]
+            if name not in ('command', 'walker', 'arena', 'observation_noise')]
+  shared += WALKER_KWARGS
   if builder is train:
     own += [name for name in inspect.signature(tasks.Train).parameters if name != 'kwargs']
     shared.remove('weights')
@@ -104,8 +108,8 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
   Args:
     domain_name: 'passive_biped'.
     task_name: one of `TASKS_BY_DOMAIN['passive_biped']`.
-    task_kwargs: the task builder's keyword arguments, plus `random` (a seed or
-      `np.random.RandomState`) as in `dm_control.suite`.
+    task_kwargs: the task builder's keyword arguments, the walker's (`WALKER_KWARGS`: the hip
+      springs), and `random` (a seed or `np.random.RandomState`) as in `dm_control.suite`.
     environment_kwargs: `time_limit` [s] (default 10 s, 1000 control steps).
   """
   if domain_name not in TASKS_BY_DOMAIN:
@@ -126,7 +130,9 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
   time_limit = environment_kwargs.get('time_limit', EPISODE_SECONDS)
   if not time_limit > 0:
     raise ValueError(f'time_limit must be > 0 [s], got {time_limit!r}')
-  task = builders[task_name](**task_kwargs)
+  biped = walker.PassiveBiped(**{name: task_kwargs.pop(name) for name in WALKER_KWARGS
+                                 if name in task_kwargs})
+  task = builders[task_name](walker=biped, **task_kwargs)
   # composer compares the accumulated physics time with the limit; half a physics step of slack
   # makes a 10 s limit end after exactly 1000 control steps despite rounding.
   return composer.Environment(

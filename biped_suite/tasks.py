@@ -33,18 +33,17 @@ TRAINING_TERRAIN_LENGTH = 60.0
 class Locomotion(composer.Task):
   """The biped follows a speed command ω_v; reward Eq. 2–6; ends when |θ| > 1.4 rad."""
 
-  def __init__(self, command, weights=FINAL_WEIGHTS, arena=None, hip_spring='leg_to_hip',
-               k_hip=None, c_hip=None, normalise=True, forward_threshold=0.0,
+  def __init__(self, command, walker=None, arena=None, weights=FINAL_WEIGHTS, normalise=True,
+               forward_threshold=0.0,
                initial_leg_split=INITIAL_LEG_SPLIT, initial_speed=INITIAL_SPEED,
                observation_noise=None):
     """Builds the task.
 
     Args:
       command: a `biped_suite.commands` object giving ω_v at a simulation time.
-      weights: `rewards.RewardWeights` (a Table 2 row); can be changed between episodes.
+      walker: a `walker.PassiveBiped`; Table 1's by default.
       arena: a `composer.Arena`; `arenas.Flat()` by default.
-      hip_spring: where the hip springs act, see `PassiveBiped`.
-      k_hip, c_hip: the hip springs' stiffness [N·m/rad] and damping [N·m·s/rad]; None: Table 1's.
+      weights: `rewards.RewardWeights` (a Table 2 row); can be changed between episodes.
       normalise: apply 1/(1+ω_v) to the reward (False is the ablation of Fig. 13B).
       forward_threshold: f_forward = −C1 when ẋ is below this [m/s]; the paper's is 0.
       initial_leg_split: φ_r = −φ_l at reset [rad].
@@ -65,7 +64,7 @@ class Locomotion(composer.Task):
     self._arena = arena if arena is not None else arenas.Flat()
     self._arena.mjcf_model.option.integrator = 'implicitfast'
     self._arena.mjcf_model.option.flag.energy = 'enable'  # MuJoCo sums E_t in C every step.
-    self._walker = PassiveBiped(hip_spring=hip_spring, k_hip=k_hip, c_hip=c_hip)
+    self._walker = walker if walker is not None else PassiveBiped()
     self._arena.attach(self._walker)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=HOOK_TIMESTEP)
     self._time = 0.0
@@ -79,10 +78,11 @@ class Locomotion(composer.Task):
     self._fallen = False
 
   def _build_observables(self, observation_noise):
-    """s_t in the order of §2.3.1: the walker's 13 states, then the command ω_v; all enabled,
-    with `observation_noise` (None, or (group, sigma, start)) on its group's states."""
-    walker_observables = self._walker.observables.as_dict()
-    for item in walker_observables.values():
+    """s_t in the order of §2.3.1: the walker's proprioception (13 states), then the command
+    ω_v; all enabled, with `observation_noise` (None, or (group, sigma, start)) on its group's
+    states."""
+    proprioception = self._walker.observables.proprioception
+    for item in proprioception:
       item.enabled = True
     if observation_noise is not None:
       group, sigma, start = observation_noise
@@ -95,7 +95,7 @@ class Locomotion(composer.Task):
     omega_v.enabled = True
     prefix = self._walker.mjcf_model.model + '/'
     observables = collections.OrderedDict(
-        (prefix + name, walker_observables[prefix + name]) for name in STATE_NAMES[:-1])
+        (prefix + name, item) for name, item in zip(STATE_NAMES[:-1], proprioception))
     observables['omega_v'] = omega_v
     return observables
 

@@ -11,6 +11,7 @@ from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
 from biped_suite import signals
+from biped_suite.observation import STATE_NAMES
 
 
 def _xml_path(filename):
@@ -121,6 +122,11 @@ def _joint_observable(field, joint):
 class PassiveBipedObservables(composer.Observables):
   """The walker's part of s_t: one observable per state variable, each of shape (1,), read
   through `biped_suite.signals`."""
+
+  @property
+  def proprioception(self):
+    """The walker's 13 states of s_t, in §2.3.1's order (`STATE_NAMES` but ω_v)."""
+    return [getattr(self, name) for name in STATE_NAMES[:-1]]
 
   @composer.observable
   def x_dot(self):

@@ -2,12 +2,13 @@
 
 import logging
 
+from dm_control import composer
 import dm_env
 import numpy as np
 import pytest
 
 import biped_suite
-from biped_suite import commands, curriculum, signals, suite, tasks, trace
+from biped_suite import arenas, commands, curriculum, signals, suite, tasks, trace, walker
 
 PREFIX = 'passive_biped/'
 
@@ -33,6 +34,22 @@ def test_observation_is_s_t_in_the_papers_order(env):
   assert state[13] == 0.0
   spec = env.observation_spec()
   assert list(spec) == list(time_step.observation)
+
+
+def test_a_task_takes_a_walker_and_an_arena_and_enables_its_proprioception():
+  biped = walker.PassiveBiped(hip_spring='leg_to_leg', k_hip=12.5)
+  proprioception = biped.observables.proprioception
+  assert not any(item.enabled for item in proprioception)  # until a task enables them
+  arena = arenas.SteppedTerrain(step_height=0.004)
+  task = tasks.Locomotion(commands.Constant(1.0), walker=biped, arena=arena)
+  assert task.walker is biped and task.arena is arena
+  assert all(item.enabled for item in proprioception)
+  assert list(task.observables.values())[:-1] == proprioception
+  env = composer.Environment(task, random_state=0)
+  state = biped_suite.flatten(env.reset().observation)
+  assert state[biped_suite.OMEGA_V] == 1.0
+  spring = env.physics.model.name2id(PREFIX + 'hip_spring', 'tendon')
+  assert env.physics.model.tendon_stiffness[spring] == 12.5
 
 
 def test_flatten_rejects_incomplete_observations():
