@@ -10,7 +10,7 @@ import dataclasses
 from typing import Optional
 
 from agents.sac import Config
-from biped_suite import tasks
+from biped_suite import rewards, tasks
 from biped_suite.commands import RAMP_DURATION, SWITCH_WINDOW
 
 # What a field is for (its `group` metadata):
@@ -82,6 +82,9 @@ class RunOptions:
   without_lp2: bool = option(False, 'Drop LP2 (Fig. 13E).')
   forward_threshold: float = option(0.0, 'f_forward = −C1 when ẋ is below this [m/s].',
                                     task=True)
+  fall_penalty: float = option(
+      0.0, 'f_fall = −this [reward units] on the step that falls, inside the bracket of Eq. 2 '
+      '(0: the paper, where a fall costs only the reward it forgoes).', task=True)
   initial_speed: float = option(tasks.INITIAL_SPEED, 'Forward hip speed at reset [m/s].',
                                 task=True)
   initial_speed_range: tuple = option(
@@ -125,6 +128,7 @@ class RunOptions:
     for field in dataclasses.fields(self):
       object.__setattr__(self, field.name, _checked(field, getattr(self, field.name)))
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
+    rewards.check_fall_penalty(self.fall_penalty)
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""

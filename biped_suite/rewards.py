@@ -1,6 +1,10 @@
 """The reward of Eq. 2–6 and its weights.
 
-    r = 1/(1+ω_v) · (−ω_E·|E_t − E_{t−1}| + ω_v·ẋ + f_forward + f_alive + ω_l·f_leg + ω_s·f_sym)
+    r = 1/(1+ω_v) · (−ω_E·|E_t − E_{t−1}| + ω_v·ẋ + f_forward + f_alive + ω_l·f_leg + ω_s·f_sym
+                     + f_fall)
+
+f_fall is ours, not the paper's: −`fall_penalty` on the step that falls, 0 by default (the
+paper's reward, in which a fall costs only the episode's remaining reward).
 
 f_sym (Eq. 7) needs the policy, so the agent computes it and adds `support_scale(ω_v)·ω_s·f_sym`;
 everything else is computed here from the physics.
@@ -51,13 +55,29 @@ def f_leg(phi_r_dot, phi_l_dot, C3):
   return min(abs(phi_r_dot - phi_l_dot), C3)
 
 
+def f_fall(fallen, fall_penalty):
+  """−`fall_penalty` [reward units] on the step that falls, else 0."""
+  return -fall_penalty if fallen else 0.0
+
+
+def check_fall_penalty(fall_penalty):
+  """`fall_penalty` as a float, if finite and >= 0; else ValueError."""
+  value = float(fall_penalty)
+  if not (math.isfinite(value) and value >= 0):
+    raise ValueError(f'fall_penalty must be a finite number >= 0 [reward units], got '
+                     f'{fall_penalty!r}')
+  return value
+
+
 def reward_terms(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot,
-                 forward_threshold=0.0):
-  """Each term of Eq. 2 inside the bracket, already weighted, as a dict (f_sym excluded)."""
+                 forward_threshold=0.0, fallen=False, fall_penalty=0.0):
+  """Each term of Eq. 2 inside the bracket, already weighted, as a dict (f_sym excluded), and
+  f_fall last."""
   return {
       'energy': -weights.omega_E * abs(energy_change),
       'velocity': omega_v * x_dot,
       'forward': f_forward(x_dot, weights.C1, forward_threshold),
       'alive': weights.C2,
       'leg': weights.omega_l * f_leg(phi_r_dot, phi_l_dot, weights.C3),
+      'fall': f_fall(fallen, fall_penalty),
   }

@@ -34,7 +34,7 @@ class Locomotion(composer.Task):
   """The biped follows a speed command ω_v; reward Eq. 2–6; ends when |θ| > 1.4 rad."""
 
   def __init__(self, command, walker=None, arena=None, weights=FINAL_WEIGHTS, normalise=True,
-               forward_threshold=0.0,
+               forward_threshold=0.0, fall_penalty=0.0,
                initial_leg_split=INITIAL_LEG_SPLIT, initial_speed=INITIAL_SPEED,
                observation_noise=None):
     """Builds the task.
@@ -46,6 +46,8 @@ class Locomotion(composer.Task):
       weights: `rewards.RewardWeights` (a Table 2 row); can be changed between episodes.
       normalise: apply 1/(1+ω_v) to the reward (False is the ablation of Fig. 13B).
       forward_threshold: f_forward = −C1 when ẋ is below this [m/s]; the paper's is 0.
+      fall_penalty: f_fall = −fall_penalty [reward units] on the step that falls, inside
+        Eq. 2's bracket; the paper has none (0).
       initial_leg_split: φ_r = −φ_l at reset [rad].
       initial_speed: forward hip speed at reset [m/s].
       observation_noise: None, or (group, sigma, start): Gaussian noise of std `sigma` on the
@@ -55,6 +57,7 @@ class Locomotion(composer.Task):
     self.weights = weights
     self.normalise = bool(normalise)
     self.forward_threshold = float(forward_threshold)
+    self.fall_penalty = rewards.check_fall_penalty(fall_penalty)
     if not 0 <= initial_leg_split < 0.7:
       raise ValueError(f'initial_leg_split must be in [0, 0.7) rad, got {initial_leg_split!r}')
     if not math.isfinite(initial_speed):
@@ -172,7 +175,7 @@ class Locomotion(composer.Task):
     phi_r_dot, phi_l_dot = signals.phi_dot(physics)
     self.last_reward_terms = rewards.reward_terms(
         self._weights, self.omega_v, signals.x_dot(physics), self.last_energy_change,
-        phi_r_dot, phi_l_dot, self.forward_threshold)
+        phi_r_dot, phi_l_dot, self.forward_threshold, self._fallen, self.fall_penalty)
     return rewards.support_scale(self.omega_v, self.normalise) * sum(
         self.last_reward_terms.values())
 

@@ -101,7 +101,7 @@ def test_reward_terms_on_hand_set_states(omega_v):
   assert r == pytest.approx(scale * (-0.2 * 3.0 - omega_v * 0.4 - 1.0 + 1.0 + 0.2 * 0.5))
   terms = env.task.last_reward_terms
   assert terms == pytest.approx({'energy': -0.6, 'velocity': -0.4 * omega_v, 'forward': -1.0,
-                                 'alive': 1.0, 'leg': 0.1})
+                                 'alive': 1.0, 'leg': 0.1, 'fall': 0.0})
 
 
 def test_reward_without_normalisation_and_with_forward_threshold():
@@ -151,6 +151,25 @@ def test_the_episode_ends_with_discount_zero_when_the_hip_tilts_past_1_4_rad(env
   assert time_step.step_type == dm_env.StepType.LAST
   assert time_step.discount == 0.0
   assert env.step(np.zeros(2)).first()  # the next step resets, as in dm_control
+
+
+def test_a_fall_penalty_is_paid_on_the_falling_step_only():
+  rewards = {}
+  for penalty in (0.0, 50.0):
+    env = suite.load('passive_biped', 'command', task_kwargs=dict(
+        random=0, omega_v=1.0, fall_penalty=penalty))
+    env.reset()
+    standing = env.step(np.zeros(2))
+    assert env.task.last_reward_terms['fall'] == 0.0
+    env.physics.named.data.qpos[PREFIX + 'root_pitch'] = 1.45
+    fallen = env.step(np.zeros(2))
+    assert fallen.discount == 0.0 and env.task.last_reward_terms['fall'] == -penalty
+    rewards[penalty] = (standing.reward, fallen.reward)
+  assert rewards[50.0][0] == rewards[0.0][0]
+  assert rewards[50.0][1] == pytest.approx(rewards[0.0][1] - 50.0 / (1 + 1.0))  # 1/(1+ω_v)
+  for bad in (-1.0, float('nan')):
+    with pytest.raises(ValueError, match='fall_penalty must be a finite number >= 0'):
+      suite.load('passive_biped', 'walk', task_kwargs={'fall_penalty': bad})
 
 
 def test_the_time_limit_ends_with_discount_one():

@@ -43,7 +43,8 @@ def run_in_process(workdir, **overrides):
     dict(symmetry='off', autotune=True),
     dict(normalise=False, fixed_omega_v_range=['1.5', '2.5']),
     dict(without_lp1=True, curriculum='scaled', hip_spring='leg_to_leg'),
-    dict(without_lp2=True, curriculum='scaled', forward_threshold=0.2, initial_speed=0.5),
+    dict(without_lp2=True, curriculum='scaled', forward_threshold=0.2, initial_speed=0.5,
+         fall_penalty=20.0),
     dict(step_height_range=['0', '0.01'], k_hip=12.5, c_hip=0.5, initial_speed_range=[0, 0.5]),
 ], ids=lambda d: ','.join(f'{k}={v}' for k, v in d.items()))
 def test_the_binary_runs_with_each_flag_combination(tmp_path, overrides):
@@ -571,6 +572,8 @@ def test_run_options_refuse_bad_values_with_the_option_named():
   assert result.returncode != 0 and 'step_height_range is two numbers' in result.stderr
   with pytest.raises(ValueError, match='not both'):
     options.RunOptions(initial_speed=0.3, initial_speed_range=(0.0, 0.5))
+  with pytest.raises(ValueError, match='fall_penalty must be a finite number >= 0'):
+    options.RunOptions(fall_penalty=-5.0)
 
 
 def test_recorded_options_name_every_result_and_speed_option_and_no_run_option():
@@ -578,7 +581,8 @@ def test_recorded_options_name_every_result_and_speed_option_and_no_run_option()
   assert 'workdir' not in recorded and 'checkpoint_every' not in recorded
   assert recorded['step_height_range'] == [0.0, 0.01] and recorded['collector'] == 'inline'
   assert set(options.TASK_OPTIONS) == {'hip_spring', 'k_hip', 'c_hip', 'initial_speed',
-                                       'initial_leg_split', 'forward_threshold', 'normalise'}
+                                       'initial_leg_split', 'forward_threshold', 'normalise',
+                                       'fall_penalty'}
   # A config written before an option existed reads back with the paper's value of it.
   old = {k: v for k, v in recorded.items() if k != 'low_command_probability'}
   assert options.from_recorded(old).low_command_probability == 0.0
