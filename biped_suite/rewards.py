@@ -61,8 +61,11 @@ def f_fall(fallen, fall_penalty):
 
 
 def check_fall_penalty(fall_penalty):
-  """`fall_penalty` as a float, if finite and >= 0; else ValueError."""
-  value = float(fall_penalty)
+  """`fall_penalty` as a float, if a finite number >= 0; else ValueError."""
+  try:
+    value = float(fall_penalty)
+  except (TypeError, ValueError):
+    value = float('nan')
   if not (math.isfinite(value) and value >= 0):
     raise ValueError(f'fall_penalty must be a finite number >= 0 [reward units], got '
                      f'{fall_penalty!r}')

@@ -47,7 +47,8 @@ class Locomotion(composer.Task):
       normalise: apply 1/(1+ω_v) to the reward (False is the ablation of Fig. 13B).
       forward_threshold: f_forward = −C1 when ẋ is below this [m/s]; the paper's is 0.
       fall_penalty: f_fall = −fall_penalty [reward units] on the step that falls, inside
-        Eq. 2's bracket; the paper has none (0).
+        Eq. 2's bracket; the paper has none (0). A physics divergence, which composer ends
+        with reward 0, does not pay it.
       initial_leg_split: φ_r = −φ_l at reset [rad].
       initial_speed: forward hip speed at reset [m/s].
       observation_noise: None, or (group, sigma, start): Gaussian noise of std `sigma` on the

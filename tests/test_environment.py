@@ -155,19 +155,20 @@ def test_the_episode_ends_with_discount_zero_when_the_hip_tilts_past_1_4_rad(env
 
 def test_a_fall_penalty_is_paid_on_the_falling_step_only():
   rewards = {}
-  for penalty in (0.0, 50.0):
+  for penalty, normalise in ((0.0, True), (50.0, True), (50.0, False)):
     env = suite.load('passive_biped', 'command', task_kwargs=dict(
-        random=0, omega_v=1.0, fall_penalty=penalty))
+        random=0, omega_v=1.0, fall_penalty=penalty, normalise=normalise))
     env.reset()
     standing = env.step(np.zeros(2))
     assert env.task.last_reward_terms['fall'] == 0.0
     env.physics.named.data.qpos[PREFIX + 'root_pitch'] = 1.45
     fallen = env.step(np.zeros(2))
     assert fallen.discount == 0.0 and env.task.last_reward_terms['fall'] == -penalty
-    rewards[penalty] = (standing.reward, fallen.reward)
-  assert rewards[50.0][0] == rewards[0.0][0]
-  assert rewards[50.0][1] == pytest.approx(rewards[0.0][1] - 50.0 / (1 + 1.0))  # 1/(1+ω_v)
-  for bad in (-1.0, float('nan')):
+    rewards[penalty, normalise] = (standing.reward, fallen.reward)
+  assert rewards[50.0, True][0] == rewards[0.0, True][0]
+  assert rewards[50.0, True][1] == pytest.approx(rewards[0.0, True][1] - 50.0 / (1 + 1.0))
+  assert rewards[50.0, False][1] == pytest.approx(2 * rewards[0.0, True][1] - 50.0)
+  for bad in (-1.0, float('nan'), float('inf'), None, 'abc'):
     with pytest.raises(ValueError, match='fall_penalty must be a finite number >= 0'):
       suite.load('passive_biped', 'walk', task_kwargs={'fall_penalty': bad})
 

@@ -134,6 +134,9 @@ def test_transition_trials_follow_the_suite_s_profiles():
   assert [trials.ramps(p) for p in trials.TRANSITIONS] == [1, 1, 2]
   assert [trials.last_ramp_start(p) for p in trials.TRANSITIONS] == [5.0, 5.0, 15.0]
   assert [trials.transition_trial(p).time_limit for p in trials.TRANSITIONS] == [15.0, 15.0, 25.0]
+  assert trials.transition_trial('walk_run_walk', {'ramp_start': 2.0}).time_limit == 22.0
+  assert trials.TRANSITIONS == {'walk_to_run': 'run', 'run_to_walk': 'walk',
+                                'walk_run_walk': 'walk'}  # the gait of the final command
 
 
 def test_the_gate_runs_from_the_default_start_and_the_policy_s_own(tmp_path):

@@ -25,8 +25,8 @@ def run(policy_path, out, config):
   for ax, cycle_ax, (row, trace) in zip(axes, cycle_axes, results):
     profile = row['profile']
     # The ramps of the recorded command; one that a fall cut off starts after the trace.
-    n = ramps(profile)
-    starts = np.append(ramp_starts(trace), [len(trace)] * n)[:n]
+    n_ramps = ramps(profile)
+    starts = np.append(ramp_starts(trace), [len(trace)] * n_ramps)[:n_ramps]
     start = int(starts[-1])
     converge = gait.steps_to_converge(trace.contacts, start, TRANSITIONS[profile])
     csvfile.write(os.path.join(out, f'transition_{profile}.csv'), [

@@ -24,7 +24,9 @@ class ExperimentError(ValueError):
   """Bad input to an experiment: nothing is written."""
 
 
-TRANSITIONS = {'walk_to_run': 'run', 'run_to_walk': 'walk', 'walk_run_walk': 'walk'}
+# The gait each transition profile ends in: the class of its final command.
+TRANSITIONS = {profile: 'run' if suite.transition_knots(profile)[-1][1] == suite.RUN_COMMAND
+               else 'walk' for profile in suite.TRANSITION_PROFILES}
 FINAL_WINDOW = 8.0  # [s] at the end of a transition trial, all after its last ramp: final gait
 
 
@@ -151,10 +153,10 @@ def ramps(profile):
   return len(suite.transition_knots(profile)) // 2
 
 
-def last_ramp_start(profile):
+def last_ramp_start(profile, ramp_start=suite.RAMP_START, ramp_duration=suite.RAMP_DURATION):
   """[s] at which the last ramp of a transition `profile` starts, by its definition in the
-  suite: what a trial needs before it runs."""
-  return suite.transition_knots(profile)[-2][0]
+  suite (`suite.transition_knots`): what a trial needs before it runs."""
+  return suite.transition_knots(profile, ramp_start, ramp_duration)[-2][0]
 
 
 def ramp_starts(trace):
@@ -165,9 +167,12 @@ def ramp_starts(trace):
 
 
 def transition_trial(profile, task_kwargs=None, label=None):
-  """A `Trial` of a transition `profile` that ends 10 s after its last ramp starts."""
-  return Trial('transition', {'profile': profile, **(task_kwargs or {})},
-               time_limit=last_ramp_start(profile) + 10.0,
+  """A `Trial` of a transition `profile` that ends 10 s after its last ramp starts
+  (`task_kwargs` may move the ramps: `ramp_start`, `ramp_duration` [s])."""
+  task_kwargs = {'profile': profile, **(task_kwargs or {})}
+  ramps_at = {k: task_kwargs[k] for k in ('ramp_start', 'ramp_duration') if k in task_kwargs}
+  return Trial('transition', task_kwargs,
+               time_limit=last_ramp_start(profile, **ramps_at) + 10.0,
                label={'profile': profile, **(label or {})})
 
 
