@@ -10,7 +10,7 @@ import dataclasses
 from typing import Optional
 
 from agents.sac import Config
-from biped_suite import rewards, tasks
+from biped_suite import checks, tasks
 from biped_suite.commands import RAMP_DURATION, SWITCH_WINDOW
 
 # What a field is for (its `group` metadata):
@@ -128,7 +128,7 @@ class RunOptions:
     for field in dataclasses.fields(self):
       object.__setattr__(self, field.name, _checked(field, getattr(self, field.name)))
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
-    rewards.check_fall_penalty(self.fall_penalty)
+    checks.nonnegative('fall_penalty', self.fall_penalty, 'reward units')
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""

@@ -5,6 +5,8 @@ import math
 import numpy as np
 from dm_control import composer
 
+from biped_suite import checks
+
 STEP_LENGTH = 0.5     # a new step every 0.5 m (§3.4) [m].
 TERRAIN_LENGTH = 35.0  # stepped track length, enough for a 30 m trial [m].
 FIRST_STEP = 0.5      # x of the first step's edge; the walker starts at x = 0 [m].
@@ -44,9 +46,8 @@ class SteppedTerrain(Flat):
     """Args: step_height [m], >= 0; length [m] of the stepped track; max_step_height [m], the
     largest height `set_step_height` may set later (default: `step_height`)."""
     max_step_height = step_height if max_step_height is None else max_step_height
-    for label, value in (('step_height', step_height), ('max_step_height', max_step_height)):
-      if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f'{label} must be a finite number >= 0 [m], got {value!r}')
+    checks.nonnegative('step_height', step_height, 'm')
+    checks.nonnegative('max_step_height', max_step_height, 'm')
     if not length > 0:
       raise ValueError(f'length must be > 0 [m], got {length!r}')
     super()._build(name=name)

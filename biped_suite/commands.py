@@ -1,24 +1,18 @@
 """Speed commands ω_v: constant, a schedule of (time, value) knots, or a per-episode draw."""
 
-import math
-
 import numpy as np
+
+from biped_suite import checks
 
 RAMP_DURATION = 0.6          # [s] of a change of command: §3.5's transition ramp.
 SWITCH_WINDOW = (2.0, 8.0)   # [s] of a 10 s training episode in which a command switch starts.
-
-
-def _check_value(value):
-  if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value >= 0):
-    raise ValueError(f'omega_v must be a finite number >= 0, got {value!r}')
-  return float(value)
 
 
 class Constant:
   """ω_v fixed for the whole episode."""
 
   def __init__(self, value):
-    self.value = _check_value(value)
+    self.value = checks.nonnegative('omega_v', value)
 
   def initialize_episode(self, random_state):
     del random_state
@@ -32,7 +26,7 @@ class Schedule:
   """ω_v(t) interpolated linearly between (time [s], value) knots, constant outside them."""
 
   def __init__(self, knots):
-    knots = [(float(t), _check_value(v)) for t, v in knots]
+    knots = [(float(t), checks.nonnegative('omega_v', v)) for t, v in knots]
     if not knots:
       raise ValueError('a schedule needs at least one (time, value) knot')
     times = [t for t, _ in knots]
@@ -72,7 +66,7 @@ class Uniform:
     self._switch = None    # a `Schedule` from `value` to the second draw, in a switch episode
 
   def set_range(self, low, high):
-    low, high = _check_value(low), _check_value(high)
+    low, high = checks.nonnegative('omega_v', low), checks.nonnegative('omega_v', high)
     if high < low:
       raise ValueError(f'omega_v range needs low <= high, got ({low}, {high})')
     self.low, self.high = low, high

@@ -11,7 +11,8 @@ everything else is computed here from the physics.
 """
 
 import dataclasses
-import math
+
+from biped_suite import checks
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,9 +36,7 @@ class RewardWeights:
 
   def __post_init__(self):
     for field in dataclasses.fields(self):
-      value = getattr(self, field.name)
-      if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f'{field.name} must be a finite number >= 0, got {value!r}')
+      checks.nonnegative(field.name, getattr(self, field.name))
 
 
 def support_scale(omega_v, normalise=True):
@@ -58,18 +57,6 @@ def f_leg(phi_r_dot, phi_l_dot, C3):
 def f_fall(fallen, fall_penalty):
   """−`fall_penalty` [reward units] on the step that falls, else 0."""
   return -fall_penalty if fallen else 0.0
-
-
-def check_fall_penalty(fall_penalty):
-  """`fall_penalty` as a float, if a finite number >= 0; else ValueError."""
-  try:
-    value = float(fall_penalty)
-  except (TypeError, ValueError):
-    value = float('nan')
-  if not (math.isfinite(value) and value >= 0):
-    raise ValueError(f'fall_penalty must be a finite number >= 0 [reward units], got '
-                     f'{fall_penalty!r}')
-  return value
 
 
 def reward_terms(weights, omega_v, x_dot, energy_change, phi_r_dot, phi_l_dot,

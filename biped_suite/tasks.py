@@ -7,7 +7,7 @@ import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 
-from biped_suite import arenas, commands, curriculum, noise, rewards, signals
+from biped_suite import arenas, checks, commands, curriculum, noise, rewards, signals
 from biped_suite.observation import ACTION_SIZE, STATE_NAMES
 from biped_suite.walker import PassiveBiped
 
@@ -58,7 +58,7 @@ class Locomotion(composer.Task):
     self.weights = weights
     self.normalise = bool(normalise)
     self.forward_threshold = float(forward_threshold)
-    self.fall_penalty = rewards.check_fall_penalty(fall_penalty)
+    self.fall_penalty = checks.nonnegative('fall_penalty', fall_penalty, 'reward units')
     if not 0 <= initial_leg_split < 0.7:
       raise ValueError(f'initial_leg_split must be in [0, 0.7) rad, got {initial_leg_split!r}')
     if not math.isfinite(initial_speed):

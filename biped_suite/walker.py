@@ -10,7 +10,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
-from biped_suite import signals
+from biped_suite import checks, signals
 from biped_suite.observation import STATE_NAMES
 
 
@@ -54,9 +54,9 @@ class PassiveBiped(composer.Entity):
     """
     if hip_spring not in HIP_SPRINGS:
       raise ValueError(f'hip_spring must be one of {HIP_SPRINGS}, got {hip_spring!r}')
-    for label, value in (('k_hip', k_hip), ('c_hip', c_hip)):
-      if value is not None and not (np.isfinite(value) and value >= 0):
-        raise ValueError(f'{label} must be a finite value >= 0, got {value!r}')
+    for label, value, unit in (('k_hip', k_hip, 'N·m/rad'), ('c_hip', c_hip, 'N·m·s/rad')):
+      if value is not None:
+        checks.nonnegative(label, value, unit)
     self._mjcf_root = mjcf.from_path(XML_PATH)
     self._mjcf_root.model = name
     self.hip_spring = hip_spring

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import biped_suite
-from biped_suite import arenas, commands, curriculum, signals, suite, tasks, trace, walker
+from biped_suite import arenas, checks, commands, curriculum, signals, suite, tasks, trace, walker
 
 PREFIX = 'passive_biped/'
 
@@ -225,6 +225,14 @@ def test_every_task_loads_and_steps(task):
 def test_all_tasks_and_domains_are_listed():
   assert set(suite.ALL_TASKS) == {('passive_biped', name) for name in (
       'walk', 'run', 'command', 'transition', 'stepped_terrain', 'noise_injection', 'train')}
+
+
+def test_number_options_take_numpy_scalars_and_refuse_the_rest_by_name_and_unit():
+  assert checks.nonnegative('omega_v', np.float32(1.5)) == 1.5
+  assert checks.nonnegative('k_hip', np.int64(25), 'N·m/rad') == 25.0
+  for bad in (-1.0, float('nan'), float('-inf'), None, '1.0', [1.0]):
+    with pytest.raises(ValueError, match=r'^step_height must be a finite number >= 0 \[m\], got '):
+      checks.nonnegative('step_height', bad, 'm')
 
 
 def test_commands_of_walk_run_and_transition():

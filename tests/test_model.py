@@ -129,5 +129,5 @@ def test_k_hip_and_c_hip_set_the_hip_springs_where_they_act(hip_spring):
 
 @pytest.mark.parametrize('kwargs', [dict(k_hip=-1.0), dict(c_hip=float('nan'))])
 def test_bad_hip_spring_values_raise(kwargs):
-  with pytest.raises(ValueError, match='must be a finite value >= 0'):
+  with pytest.raises(ValueError, match='must be a finite number >= 0'):
     suite.load('passive_biped', 'walk', task_kwargs=kwargs)
