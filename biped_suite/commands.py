@@ -42,13 +42,6 @@ class Schedule:
     return float(np.interp(time, self._times, self._values))
 
 
-def check_probability(name, value):
-  """`value` as a float, if it is a share in [0, 1]; else ValueError naming it."""
-  if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
-    raise ValueError(f'{name} must be in [0, 1], got {value!r}')
-  return float(value)
-
-
 class Uniform:
   """ω_v drawn uniformly from [low, high] at the start of every episode (§2.3.2).
 
@@ -66,16 +59,13 @@ class Uniform:
     self._switch = None    # a `Schedule` from `value` to the second draw, in a switch episode
 
   def set_range(self, low, high):
-    low, high = checks.nonnegative('omega_v', low), checks.nonnegative('omega_v', high)
-    if high < low:
-      raise ValueError(f'omega_v range needs low <= high, got ({low}, {high})')
-    self.low, self.high = low, high
+    self.low, self.high = checks.interval('omega_v range', (low, high), lowest=0)
 
   def set_low_probability(self, low_probability):
-    self.low_probability = check_probability('low_probability', low_probability)
+    self.low_probability = checks.probability('low_probability', low_probability)
 
   def set_switch_probability(self, switch_probability):
-    self.switch_probability = check_probability('switch_probability', switch_probability)
+    self.switch_probability = checks.probability('switch_probability', switch_probability)
 
   def initialize_episode(self, random_state):
     # Without a low share or switches no extra number is drawn: the paper's stream stays.

@@ -1,10 +1,9 @@
 """Table 2 as data: the learning phases LP1–LP3 and their reward weights."""
 
 import dataclasses
-import math
 from typing import Optional
 
-from biped_suite.commands import check_probability
+from biped_suite import checks
 from biped_suite.rewards import RewardWeights
 
 
@@ -22,16 +21,6 @@ class Phase:
   # (low, high) [m/s] that each episode's start speed is drawn from, in place of the task's
   # own start (`tasks.Train`); None in Table 2.
   initial_speed_range: Optional[tuple] = None
-
-
-def check_speed_range(initial_speed_range):
-  """`initial_speed_range` as (low, high) floats [m/s], if finite with low <= high; else
-  ValueError."""
-  low, high = (float(v) for v in initial_speed_range)
-  if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-    raise ValueError(f'initial_speed_range must be finite, low <= high [m/s], got '
-                     f'{initial_speed_range!r}')
-  return low, high
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,26 +78,25 @@ class Curriculum:
 
   def with_omega_v_range(self, omega_v_range, names):
     """The curriculum with the ω_v range of the phases `names` replaced (Fig. 13C, D)."""
-    low, high = omega_v_range
-    if not 0 <= low <= high:
-      raise ValueError(f'omega_v range must satisfy 0 <= low <= high, got {omega_v_range}')
-    return self._replaced(names, omega_v_range=(low, high))
+    return self._replaced(names, omega_v_range=checks.interval(
+        'omega_v range', omega_v_range, lowest=0))
 
   def with_low_commands(self, probability, names):
     """The curriculum with a share `probability` of episodes at the lowest ω_v in the phases
     `names`."""
-    return self._replaced(names, low_command_probability=check_probability(
+    return self._replaced(names, low_command_probability=checks.probability(
         'low command probability', probability))
 
   def with_command_switches(self, probability, names):
     """The curriculum with a share `probability` of switch episodes in the phases `names`."""
-    return self._replaced(names, command_switch_probability=check_probability(
+    return self._replaced(names, command_switch_probability=checks.probability(
         'command switch probability', probability))
 
   def with_initial_speeds(self, initial_speed_range, names):
     """The curriculum with each episode's start speed drawn from `initial_speed_range`
     (low, high) [m/s] in the phases `names`."""
-    return self._replaced(names, initial_speed_range=check_speed_range(initial_speed_range))
+    return self._replaced(names, initial_speed_range=checks.interval(
+        'initial_speed_range', initial_speed_range, 'm/s'))
 
   def _replaced(self, names, **changes):
     unknown = set(names) - set(self.names)

@@ -195,7 +195,7 @@ def initial_speeds(initial_speed, initial_speed_range):
   would silently replace, raises ValueError."""
   if initial_speed_range is None:
     return None
-  speeds = curriculum.check_speed_range(initial_speed_range)
+  speeds = checks.interval('initial_speed_range', initial_speed_range, 'm/s')
   if initial_speed != INITIAL_SPEED:
     raise ValueError('pass initial_speed or initial_speed_range, not both')
   return speeds
@@ -220,11 +220,8 @@ class Train(Locomotion):
                                           initial_speed_range)
     arena = None
     if step_height_range is not None:
-      low, high = (float(h) for h in step_height_range)
-      if not 0 <= low <= high:
-        raise ValueError(f'step_height_range must be 0 <= low <= high [m], got '
-                         f'{step_height_range!r}')
-      self._step_heights = (low, high)
+      self._step_heights = low, high = checks.interval('step_height_range', step_height_range,
+                                                       'm', lowest=0)
       arena = arenas.SteppedTerrain(step_height=high, max_step_height=high,
                                     length=TRAINING_TERRAIN_LENGTH)
     super().__init__(command=commands.Uniform(*omega_v_range, low_command_probability,

@@ -169,10 +169,10 @@ def test_low_command_shares_are_set_per_phase_and_by_the_train_task():
 
 
 def test_start_speed_ranges_are_set_per_phase():
-  starts = curriculum.PAPER.with_initial_speeds(['0', '2.5'], ('LP3',))
+  starts = curriculum.PAPER.with_initial_speeds([0, np.float32(2.5)], ('LP3',))
   assert [p.initial_speed_range for p in starts.phases] == [None, None, (0.0, 2.5)]
   for bad, message in (((0.5, 0.1), 'low <= high'), ((0.0, float('inf')), 'finite'),
-                       ((0.0, float('nan')), 'finite')):
+                       ((0.0, float('nan')), 'finite'), (('0', '2.5'), 'finite')):
     with pytest.raises(ValueError, match=message):
       curriculum.PAPER.with_initial_speeds(bad, ('LP3',))
   with pytest.raises(ValueError, match='no phases'):

@@ -227,12 +227,21 @@ def test_all_tasks_and_domains_are_listed():
       'walk', 'run', 'command', 'transition', 'stepped_terrain', 'noise_injection', 'train')}
 
 
-def test_number_options_take_numpy_scalars_and_refuse_the_rest_by_name_and_unit():
+def test_number_checks_take_numpy_scalars_and_refuse_the_rest_by_name_and_unit():
   assert checks.nonnegative('omega_v', np.float32(1.5)) == 1.5
   assert checks.nonnegative('k_hip', np.int64(25), 'N·m/rad') == 25.0
   for bad in (-1.0, float('nan'), float('-inf'), None, '1.0', [1.0]):
     with pytest.raises(ValueError, match=r'^step_height must be a finite number >= 0 \[m\], got '):
       checks.nonnegative('step_height', bad, 'm')
+  assert checks.interval('initial_speed_range', [np.float32(-0.5), 0.5], 'm/s') == (-0.5, 0.5)
+  assert checks.probability('low_probability', 1) == 1.0
+  for bad in ((0.5, 0.2), (-0.1, 0.2), (0, float('nan')), (0.1,), (0, 1, 2), 0.1, 'ab', None):
+    with pytest.raises(ValueError, match=r'^step_height_range must be two finite numbers '
+                                         r'0 <= low <= high \[m\], got '):
+      checks.interval('step_height_range', bad, 'm', lowest=0)
+  for bad in (-0.1, 1.5, float('nan'), None, '0.5'):
+    with pytest.raises(ValueError, match=r'^low_probability must be in \[0, 1\], got '):
+      checks.probability('low_probability', bad)
 
 
 def test_commands_of_walk_run_and_transition():
