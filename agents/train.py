@@ -431,8 +431,10 @@ def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, w
   verdict = ''
   if args.gate and time_to_gate is None:
     passed, checks = gate_actor(agent.actor, args.workdir, run_config)
-    verdict = 'pass' if passed else 'fail: ' + ', '.join(
-        f'{c.name} ({c.start})' for c in checks if not c.passed)
+    failed = [c for c in checks if not c.passed]
+    verdict = 'pass' if passed else 'fail: ' + ', '.join(f'{c.name} ({c.start})' for c in failed)
+    for c in failed:  # eval.csv names the check; the log says why it failed
+      logging.info('step %d: the gate fails %s (%s): %s', step, c.name, c.start, c.detail)
     if passed:
       time_to_gate = {'steps': step, 'wall_s': round(wall_s)}
       policy.save(os.path.join(args.workdir, BEST), agent.actor, run_config,

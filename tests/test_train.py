@@ -87,7 +87,8 @@ def test_the_gate_runs_at_evaluations_and_an_untrained_actor_fails_it(tmp_path):
   assert not [name for name in os.listdir(tmp_path) if name.startswith('.gate-')]
 
 
-def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path, monkeypatch):
+def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path, monkeypatch,
+                                                                         caplog):
   calls = []
 
   def fake_gate(actor, workdir, run_config):  # fails once, then passes
@@ -95,9 +96,12 @@ def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path
     check = gate.Check('walk', 'default', len(calls) >= 2, 'synthetic')
     return check.passed, [check]
   monkeypatch.setattr(train, 'gate_actor', fake_gate)
-  run_in_process(tmp_path, total_steps=500, eval_every=50, gate=True)
+  with caplog.at_level(logging.INFO):
+    run_in_process(tmp_path, total_steps=500, eval_every=50, gate=True)
   assert calls == [0, 1]  # not run again once passed
   first, second, *later = evaluations(tmp_path)
+  fails = [r.getMessage() for r in caplog.records if 'the gate fails' in r.getMessage()]
+  assert fails == [f"step {first['step']}: the gate fails walk (default): synthetic"]
   assert later, 'the run should evaluate after the pass too'
   assert (first['gate'], first['time_to_gate_steps']) == ('fail: walk (default)', '')
   assert (second['gate'], second['time_to_gate_steps']) == ('pass', second['step'])
