@@ -57,6 +57,10 @@ class RunOptions:
   autotune: bool = option(Config.autotune, 'Tune α towards entropy −2.')
   tau: float = option(Config.tau, 'Polyak rate of the target critics.')
   lr: float = option(Config.actor_lr, 'Adam learning rate of actor and critics.')
+  actor_average_rate: float = option(
+      Config.actor_average_rate, "Polyak rate of an average of the actor's weights that the "
+      'evaluations, the gate and the policy files use in place of the actor; learning and '
+      'acting are unchanged (0: the actor itself, as the paper).')
   normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).', task=True)
   fixed_omega_v_range: tuple = option((), 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
   omega_v_range: tuple = option((), 'low,high: ω_v range of every phase (default: Table 2).')
@@ -129,6 +133,7 @@ class RunOptions:
       object.__setattr__(self, field.name, _checked(field, getattr(self, field.name)))
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
     checks.nonnegative('fall_penalty', self.fall_penalty, 'reward units')
+    checks.probability('actor_average_rate', self.actor_average_rate)
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""

@@ -17,6 +17,7 @@ update has three parts: the TD target, the critics' gradients from it, and the a
 steps the environment and readies the next batch.
 """
 
+import copy
 import dataclasses
 import math
 
@@ -24,6 +25,7 @@ import torch
 from torch import nn
 
 from agents.flat import Adam, FlatParameters
+from biped_suite import checks
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 HALF_LOG_TWO_PI = 0.5 * math.log(2 * math.pi)
@@ -42,6 +44,7 @@ class Config:
   alpha_lr: float = 3e-4
   batch_size: int = 256
   symmetry_loss_weight: float = 0.0  # initial ω_s of the actor mirror loss; 0 leaves it out
+  actor_average_rate: float = 0.0    # Polyak rate of the evaluated actor; 0: the actor itself
 
 
 class Actor(nn.Module):
@@ -189,11 +192,24 @@ class SAC:
                    tuple(torch.as_tensor(index, dtype=torch.long) for index in mirror))
     self.symmetry_loss_weight = config.symmetry_loss_weight  # the trainer sets ω_s per phase.
     self.obs_size, self.action_size = obs_size, action_size
+    # The actor that is evaluated and saved: the actor itself, or with `actor_average_rate` a
+    # Polyak average of its weights over about 1/rate updates (weight averaging, Nikishin et
+    # al. 2018), which neither learning nor acting uses. A copy, so no random draw changes.
+    self.actor_average = None
+    if config.actor_average_rate:
+      checks.probability('actor_average_rate', config.actor_average_rate)
+      self.actor_average = copy.deepcopy(self.actor)
+      self.average_params = FlatParameters(self.actor_average)
 
   @property
   def actor_parameters(self):
     """The actor's parameters as one flat tensor (a view: it changes with each update)."""
     return self.params.data[:self._actor_size]
+
+  @property
+  def evaluated_actor(self):
+    """The actor that evaluations, the gate and the policy files use (see `__init__`)."""
+    return self.actor if self.actor_average is None else self.actor_average
 
   @property
   def alpha(self):  # the temperature α, a 0-d tensor
@@ -223,25 +239,32 @@ class SAC:
   @torch.no_grad()
   def step(self, critic_loss, actor_loss, q, log_prob):
     """Applies the gradients in `self.params.grad`: one Adam step of critics and actor (and
-    α), then the Polyak average of the target critics. Returns the update's metrics."""
+    α), then the Polyak averages of the target critics (and of the evaluated actor). Returns
+    the update's metrics."""
     self.optimizer.step(self.params.grad)
     if self.alpha_optimizer is not None:  # loss −log α·(log π + target entropy), averaged
       self.alpha_optimizer.step(-(log_prob + self.target_entropy).mean().reshape(1))
     self.target_params.data.lerp_(self.params.data[self._actor_size:], self.config.tau)
+    if self.actor_average is not None:
+      self.average_params.data.lerp_(self.actor_parameters, self.config.actor_average_rate)
     return {'critic_loss': critic_loss, 'actor_loss': actor_loss, 'q': q.mean(),
             'entropy': -log_prob.mean()}
 
   def _stateful(self):  # the parts with a state_dict; α's optimiser only when α is tuned
     tuned = ('alpha_optimizer',) if self.alpha_optimizer is not None else ()
-    return ('actor', 'critic', 'critic_target', 'optimizer') + tuned
+    averaged = ('actor_average',) if self.actor_average is not None else ()
+    return ('actor', 'critic', 'critic_target', 'optimizer') + tuned + averaged
 
   def state_dict(self):
     return {**{name: getattr(self, name).state_dict() for name in self._stateful()},
             'log_alpha': self.log_alpha.clone()}
 
   def load_state_dict(self, state):
-    for name in self._stateful():
-      getattr(self, name).load_state_dict(state[name])
+    for name in self._stateful():  # the actor before its average
+      if name == 'actor_average' and name not in state:  # saved without one: it starts here
+        self.average_params.data.copy_(self.actor_parameters)
+      else:
+        getattr(self, name).load_state_dict(state[name])
     self.log_alpha.copy_(state['log_alpha'].reshape(1))
 
 

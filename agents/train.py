@@ -6,8 +6,9 @@ r"""Trains SAC on the passive biped with the curriculum of Table 2.
 Writes to --workdir: `log.csv` (one row per episode), `eval.csv` (periodic evaluation at
 ω_v ∈ {0, 1, 2.5}, and the gate's verdict), `checkpoint.pt` (+ `replay.pt`) every
 --checkpoint_every steps, the current actor as `policy.safetensors` + `policy.json`, and the
-first evaluated actor that passes the gate as `best.safetensors` + `best.json`. A progress
-line goes to stderr.
+first evaluated actor that passes the gate as `best.safetensors` + `best.json`. The actor
+evaluated and saved is the learner's, or with --actor_average_rate an average of its weights.
+A progress line goes to stderr.
 
 The actor's half of each update runs in a second process while this one computes the
 critics' half (`agents.actor_worker`); the environment may step in another (`agents.collector`);
@@ -86,14 +87,14 @@ def task_kwargs(args):
 
 def evaluate(agent, args):
   """One deterministic 10 s episode at each ω_v of EVAL_COMMANDS."""
-  actor = policy.Policy(agent.actor, {})
+  actor = policy.Policy(agent.evaluated_actor, {})
   results = []
   for omega_v in EVAL_COMMANDS:
     env = suite.load('passive_biped', 'command', task_kwargs=dict(
         random=args.seed, omega_v=omega_v, **args.task_options()))
     results.append((omega_v, evaluation.run_episode(env, actor)))
     env.close()
-  agent.actor.train()
+  agent.evaluated_actor.train()
   return results
 
 
@@ -142,7 +143,7 @@ def build_agent(args):
   """The SAC learner of `args`, with the biped's mirror maps."""
   config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
                   autotune=args.autotune, tau=args.tau, actor_lr=args.lr, critic_lr=args.lr,
-                  batch_size=args.batch_size)
+                  batch_size=args.batch_size, actor_average_rate=args.actor_average_rate)
   return SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
              mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                      biped_suite.observation.MIRROR_ACTION_PERMUTATION))
@@ -368,7 +369,7 @@ class Run:
                                             self.files.eval_log)
       self.last_eval = self.step
     if due(self.step, self.last_checkpoint, self.args.checkpoint_every, final):
-      self.files.save_checkpoint(self.stepper.replay, self.agent.actor, {
+      self.files.save_checkpoint(self.stepper.replay, self.agent.evaluated_actor, {
           'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
           'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
           'wall_s': self.clock.wall_s(), 'config': self.run_config,
@@ -430,14 +431,14 @@ def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, w
   run's time_to_gate, None until the gate has passed."""
   verdict = ''
   if args.gate and time_to_gate is None:
-    passed, checks = gate_actor(agent.actor, args.workdir, run_config)
+    passed, checks = gate_actor(agent.evaluated_actor, args.workdir, run_config)
     failed = [c for c in checks if not c.passed]
     verdict = 'pass' if passed else 'fail: ' + ', '.join(f'{c.name} ({c.start})' for c in failed)
     for c in failed:  # eval.csv names the check; the log says why it failed
       logging.info('step %d: the gate fails %s (%s): %s', step, c.name, c.start, c.detail)
     if passed:
       time_to_gate = {'steps': step, 'wall_s': round(wall_s)}
-      policy.save(os.path.join(args.workdir, BEST), agent.actor, run_config,
+      policy.save(os.path.join(args.workdir, BEST), agent.evaluated_actor, run_config,
                   {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
       logging.info('step %d: the gate passes; %s written', step, BEST)
   for command, result in evaluate(agent, args):

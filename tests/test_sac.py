@@ -148,6 +148,53 @@ def test_polyak_update_moves_targets_by_tau():
     torch.testing.assert_close(target, 0.9 * old + 0.1 * online)
 
 
+def test_the_evaluated_actor_is_a_polyak_average_that_learning_does_not_use():
+  data = batch()
+  runs = {}
+  for rate in (0.0, 0.25):
+    torch.manual_seed(0)
+    agent = SAC(OBS, ACT, Config(actor_average_rate=rate))
+    if rate == 0:
+      assert agent.evaluated_actor is agent.actor and 'actor_average' not in agent.state_dict()
+    start = agent.actor_parameters.clone()
+    averages = [start]
+    for _ in range(2):
+      torch.manual_seed(1)
+      agent.update(*data)
+      averages.append((1 - rate) * averages[-1] + rate * agent.actor_parameters)
+    runs[rate] = agent
+  plain, averaged = runs[0.0], runs[0.25]
+  assert torch.equal(plain.params.data, averaged.params.data)  # the same learning
+  average = torch.cat([p.reshape(-1) for p in averaged.evaluated_actor.parameters()])
+  torch.testing.assert_close(average, averages[-1])
+  assert not torch.equal(average, averaged.actor_parameters)
+
+
+def test_a_restored_average_continues_and_a_state_without_one_starts_it_at_the_actor():
+  torch.manual_seed(0)
+  config = Config(actor_average_rate=0.1)
+  original = SAC(OBS, ACT, config)
+  for _ in range(3):
+    original.update(*batch())
+  restored = SAC(OBS, ACT, config)
+  restored.load_state_dict(copy.deepcopy(original.state_dict()))
+  for agent in (original, restored):
+    torch.manual_seed(1)
+    agent.update(*batch())
+  assert torch.equal(original.average_params.data, restored.average_params.data)
+  state = original.state_dict()
+  del state['actor_average']  # as from a run without the average (--init_from)
+  fresh = SAC(OBS, ACT, config)
+  fresh.load_state_dict(state)
+  assert torch.equal(fresh.average_params.data, original.actor_parameters)
+
+
+@pytest.mark.parametrize('rate', [-0.1, 1.5, float('nan')])
+def test_an_average_rate_outside_zero_to_one_is_refused(rate):
+  with pytest.raises(ValueError, match=r'actor_average_rate must be in \[0, 1\]'):
+    SAC(OBS, ACT, Config(actor_average_rate=rate))
+
+
 def test_autotuned_alpha_moves_and_fixed_alpha_stays():
   torch.manual_seed(0)
   fixed, tuned = SAC(OBS, ACT), SAC(OBS, ACT, Config(autotune=True))

@@ -149,6 +149,21 @@ def binary(workdir, total_steps):
   return args
 
 
+def test_an_averaged_actor_is_evaluated_and_saved_and_learning_is_unchanged(tmp_path):
+  plain, averaged = tmp_path / 'plain', tmp_path / 'averaged'
+  run_in_process(plain, total_steps=300)
+  agent = run_in_process(averaged, total_steps=300, eval_every=150, actor_average_rate=0.01)
+  rows = lambda d: [','.join(l.split(',')[:8]) for l in (d / 'log.csv').read_text().splitlines()]
+  assert rows(plain) == rows(averaged)  # the same learning and acting
+  state = checkpoint.load(str(averaged / 'checkpoint.pt'))['agent']
+  saved = safetensors.torch.load_file(str(averaged / 'policy.safetensors'))
+  assert set(saved) == set(state['actor_average'])
+  for name, value in state['actor_average'].items():
+    assert torch.equal(saved[name], value)
+  assert not all(torch.equal(state['actor'][n], v) for n, v in state['actor_average'].items())
+  assert agent.evaluated_actor is agent.actor_average
+
+
 def test_kill_then_resume_reproduces_the_uninterrupted_run(tmp_path):
   straight, killed = tmp_path / 'straight', tmp_path / 'killed'
   subprocess.run(binary(straight, 900), cwd=ROOT, check=True, capture_output=True)
@@ -578,6 +593,8 @@ def test_run_options_refuse_bad_values_with_the_option_named():
     options.RunOptions(initial_speed=0.3, initial_speed_range=(0.0, 0.5))
   with pytest.raises(ValueError, match='fall_penalty must be a finite number >= 0'):
     options.RunOptions(fall_penalty=-5.0)
+  with pytest.raises(ValueError, match=r'actor_average_rate must be in \[0, 1\]'):
+    options.RunOptions(actor_average_rate=1.5)
 
 
 def test_recorded_options_name_every_result_and_speed_option_and_no_run_option():
