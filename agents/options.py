@@ -170,16 +170,34 @@ SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
                           if field.metadata['group'] == SPEED)
 
 # The project's recipe: what differs from the paper's literal reading, and why (BUILD_NOTES,
-# "Learning to walk", "Run E" and "The recipe"). Without a forward-speed floor the agent learns
-# to stand (run A); without a share of episodes at the lowest command, the gait at ω_v = 0
-# stays fast (run B). Steps drawn per episode make the gaits robust to the step heights of
-# §3.4. On the paper's schedule scaled to 3M steps, this recipe passed the full gate at 2.07M
-# (run R3, seed 0).
+# from "Learning to walk" to "The recipe: candidate O's options"). Without a forward-speed
+# floor the agent learns to stand (run A); without a share of episodes at the lowest command,
+# the gait at ω_v = 0 stays fast (run B). Steps drawn per episode make the gaits robust to the
+# step heights of §3.4. A start speed drawn per episode, LP3 from 600k steps with commands to
+# the gate's 2.93 and a ramped command switch in half its episodes, and a fall penalty teach
+# the brake from a run (seed 1 of R3's settings never learned it). An averaged actor is what
+# the evaluations judge. Seed 1 of these options passed the full gate at 1.82M steps.
 RECIPES = {
     'paper': {},
-    'default': dict(total_steps=3_000_000, curriculum='scaled', forward_threshold=0.3,
-                    low_command_probability=0.5, step_height_range=(0.0, 0.01)),
+    'default': dict(total_steps=3_000_000, curriculum='scaled', phase_ends=(150_000, 600_000),
+                    forward_threshold=0.3, low_command_probability=0.5,
+                    step_height_range=(0.0, 0.015), initial_speed_range=(0.0, 0.5),
+                    lp3_omega_v_range=(0.0, 2.93), command_switch_probability=0.5,
+                    command_switch_from='LP3', fall_penalty=50.0, actor_average_rate=1e-4),
 }
+
+
+def recipe(name, total_steps=None):
+  """The options of recipe `name` for a run of `total_steps` (default: the recipe's own). Its
+  phase ends scale with the run's length, keeping each phase's share, as --curriculum=scaled
+  scales Table 2's."""
+  values = dict(RECIPES[name])
+  if total_steps is not None and 'total_steps' in values:
+    scale = total_steps / values['total_steps']
+    values['total_steps'] = total_steps
+    if 'phase_ends' in values:
+      values['phase_ends'] = tuple(round(end * scale) for end in values['phase_ends'])
+  return values
 
 
 def from_recorded(config):
@@ -214,8 +232,15 @@ def define_flags(flag_values):
 def from_flags(flag_values, recorded=None):
   """The `RunOptions` of parsed flags: every flag that was set, over the `recorded` config of
   the run being resumed if given, else over the recipe's values."""
-  base = dataclasses.asdict(from_recorded(recorded)) if recorded is not None else RECIPES[
-      flag_values.recipe]
+  if recorded is not None:
+    base = dataclasses.asdict(from_recorded(recorded))
+  else:
+    total_steps = flag_values['total_steps']
+    base = recipe(flag_values.recipe,
+                  None if total_steps.using_default_value else total_steps.value)
+    if not flag_values['initial_speed'].using_default_value:
+      # A start speed given replaces the recipe's range of start speeds: they exclude each other.
+      base.pop('initial_speed_range', None)
   values = {}
   for name, field in FIELDS.items():
     flag = flag_values[name]

@@ -574,6 +574,14 @@ def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_
   assert parse('--forward_threshold=0').forward_threshold == 0.0
   assert parse('--recipe=paper', '--initial_speed=0.5').initial_speed == 0.5
   assert parse('--step_height_range=0,0.01').step_height_range == (0.0, 0.01)
+  # The recipe's phase ends keep their shares of a run of another length; a flag still wins.
+  assert parse('--total_steps=1000000').phase_ends == (50_000, 200_000)
+  assert parse('--total_steps=900', '--phase_ends=100,200').phase_ends == (100, 200)
+  assert parse('--recipe=paper', '--total_steps=900').phase_ends == ()
+  # A start speed given replaces the recipe's range; both given are refused.
+  assert parse('--initial_speed=0.5').initial_speed_range == ()
+  with pytest.raises(ValueError, match='not both'):
+    parse('--initial_speed=0.5', '--initial_speed_range=0,0.5')
 
 
 def test_run_options_refuse_bad_values_with_the_option_named():
