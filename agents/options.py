@@ -173,10 +173,10 @@ SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
 # from "Learning to walk" to "The recipe: candidate O's options"). Without a forward-speed
 # floor the agent learns to stand (run A); without a share of episodes at the lowest command,
 # the gait at ω_v = 0 stays fast (run B). Steps drawn per episode make the gaits robust to the
-# step heights of §3.4. A start speed drawn per episode, LP3 from 600k steps with commands to
-# the gate's 2.93 and a ramped command switch in half its episodes, and a fall penalty teach
-# the brake from a run (seed 1 of R3's settings never learned it). An averaged actor is what
-# the evaluations judge. Seed 1 of these options passed the full gate at 1.82M steps.
+# step heights of §3.4. The rest came from seed 1, which with R3's settings alone never found
+# a slow gait and then would not brake from a run: a start speed drawn per episode, LP3 from
+# 600k steps with commands to the gate's 2.93 and a ramped switch in half its episodes, a fall
+# penalty, and an averaged actor for the evaluations. Seed 1 of these passed at 1.82M steps.
 RECIPES = {
     'paper': {},
     'default': dict(total_steps=3_000_000, curriculum='scaled', phase_ends=(150_000, 600_000),

@@ -516,6 +516,7 @@ def main(argv):
               if FLAGS.resume and os.path.exists(ckpt_path) else None)
   try:
     args = options.from_flags(FLAGS, recorded)
+    build_curriculum(args)  # a bad schedule is refused before the workdir is made
   except ValueError as e:
     raise app.UsageError(str(e)) from e
   train(args)

@@ -584,7 +584,7 @@ def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_
     parse('--initial_speed=0.5', '--initial_speed_range=0,0.5')
 
 
-def test_run_options_refuse_bad_values_with_the_option_named():
+def test_run_options_refuse_bad_values_with_the_option_named(tmp_path):
   with pytest.raises(ValueError, match='curriculum must be one of'):
     options.RunOptions(curriculum='fast')
   with pytest.raises(ValueError, match='step_height_range is two numbers'):
@@ -597,6 +597,11 @@ def test_run_options_refuse_bad_values_with_the_option_named():
                            '--step_height_range=0.02,0.01'], cwd=ROOT, capture_output=True,
                           text=True)
   assert result.returncode != 0 and 'step_height_range is two numbers' in result.stderr
+  # Too short for the recipe's three phases: a usage error, and no workdir.
+  result = subprocess.run([sys.executable, '-m', 'agents.train', f'--workdir={tmp_path}/w',
+                           '--total_steps=10'], cwd=ROOT, capture_output=True, text=True)
+  assert result.returncode != 0 and 'phase end steps must be positive' in result.stderr
+  assert not os.path.exists(f'{tmp_path}/w')
   with pytest.raises(ValueError, match='not both'):
     options.RunOptions(initial_speed=0.3, initial_speed_range=(0.0, 0.5))
   with pytest.raises(ValueError, match='fall_penalty must be a finite number >= 0'):
