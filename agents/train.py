@@ -18,8 +18,6 @@ critics' half (`agents.actor_worker`); the environment may step in another (`age
 import dataclasses
 import json
 import os
-import shutil
-import tempfile
 import time
 
 import torch
@@ -96,21 +94,6 @@ def evaluate(agent, args):
     env.close()
   agent.evaluated_actor.train()
   return results
-
-
-def gate_actor(actor, workdir, run_config):
-  """(passed, checks) of the gate on `actor` with the run's sidecar config, run in this
-  process stage by stage until a stage fails. torch's random state is kept apart (loading the
-  policy file builds networks, which draws from it), so gating changes no training number."""
-  folder = tempfile.mkdtemp(dir=workdir, prefix='.gate-')
-  try:
-    path = os.path.join(folder, 'candidate.safetensors')
-    policy.save(path, actor, run_config)
-    with torch.random.fork_rng(devices=[]):
-      checks, passed = gate.evaluate(path, workers=1, stop_early=True)
-  finally:
-    shutil.rmtree(folder)
-  return passed, checks
 
 
 def train(args):
@@ -431,7 +414,8 @@ def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, w
   run's time_to_gate, None until the gate has passed."""
   verdict = ''
   if args.gate and time_to_gate is None:
-    passed, checks = gate_actor(agent.evaluated_actor, args.workdir, run_config)
+    checks, passed = gate.evaluate_actor(agent.evaluated_actor, run_config, stop_early=True,
+                                         folder=args.workdir)
     failed = [c for c in checks if not c.passed]
     verdict = 'pass' if passed else 'fail: ' + ', '.join(f'{c.name} ({c.start})' for c in failed)
     for c in failed:  # eval.csv names the check; the log says why it failed

@@ -7,8 +7,9 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 
-from agents import policy
+from agents import checkpoint, evaluate, policy
 from agents.experiments import gate, trials
 from agents.sac import Actor
 
@@ -177,8 +178,65 @@ def test_the_binary_exits_1_on_a_failing_policy_and_on_bad_input():
   failing = evaluate_binary('--policy=zero', '--stages=steady')
   assert failing.returncode == 1
   assert '| walk | default | FAIL | fell' in failing.stdout and 'FAIL: 0 of 2' in failing.stdout
-  for args, message in ((['--stages=steady'], '--policy is required'),
+  for args, message in ((['--stages=steady'], 'one of --policy and --checkpoint'),
                         (['--policy=zero', '--stages=dance'], '--stages must name'),
                         (['--policy=missing.safetensors'], 'no policy file')):
     bad = evaluate_binary(*args)
+    assert bad.returncode != 0 and message in bad.stderr, bad.stderr[-500:]
+
+
+SEED_2_BEST = os.path.join(ROOT, 'agents', 'pretrained', 'seeds', 'seed_2', 'best.safetensors')
+
+
+def write_checkpoint(path, learner, average=None, config=None):
+  """A training checkpoint's parts that the gate reads: step, config and the actors' weights."""
+  agent = {'actor': learner.state_dict()}
+  if average is not None:
+    agent['actor_average'] = average.state_dict()
+  checkpoint.save(str(path), {'step': 1234, 'config': config or {'hidden': 8}, 'agent': agent})
+  return str(path)
+
+
+def zero_actor(hidden):
+  actor = Actor(14, 2, hidden)
+  torch.nn.init.zeros_(actor.head.weight)  # tanh(0): a = 0 from every state
+  torch.nn.init.zeros_(actor.head.bias)
+  return actor
+
+
+def test_a_checkpoint_s_evaluated_actor_is_its_average_and_else_its_learner(tmp_path):
+  learner, average = Actor(14, 2, 8), Actor(14, 2, 8)
+  both = write_checkpoint(tmp_path / 'both.pt', learner, average)
+  plain = write_checkpoint(tmp_path / 'plain.pt', learner)
+  for path, which, expected in ((both, 'evaluated', average), (both, 'learner', learner),
+                                (plain, 'evaluated', learner), (plain, 'learner', learner)):
+    actor, config, step = evaluate.checkpoint_actor(path, which)
+    assert (config, step) == ({'hidden': 8}, 1234)
+    for name, value in expected.state_dict().items():
+      assert torch.equal(actor.state_dict()[name], value), (path, which, name)
+  with pytest.raises(ValueError, match='must be one of'):
+    evaluate.checkpoint_actor(both, 'target')
+  checkpoint.save(str(tmp_path / 'other.pt'), {'step': 1, 'weights': {}})
+  with pytest.raises(checkpoint.CheckpointError, match="does not hold a training run's actor"):
+    evaluate.checkpoint_actor(str(tmp_path / 'other.pt'), 'evaluated')
+  wrong_size = write_checkpoint(tmp_path / 'wide.pt', Actor(14, 2, 16))
+  with pytest.raises(checkpoint.CheckpointError, match="does not hold a training run's actor"):
+    evaluate.checkpoint_actor(wrong_size, 'learner')
+
+
+def test_the_binary_gates_the_actor_of_a_checkpoint_that_it_is_asked_for(tmp_path):
+  """The average is a walking policy (seed 2's) and the learner a = 0: only the first passes."""
+  walker = policy.load(SEED_2_BEST)
+  path = write_checkpoint(tmp_path / 'checkpoint.pt', zero_actor(walker.meta['hidden']),
+                          walker.actor, walker.meta['config'])
+  evaluated = evaluate_binary(f'--checkpoint={path}', '--stages=steady')
+  assert evaluated.returncode == 0, evaluated.stdout + evaluated.stderr[-500:]
+  assert 'the evaluated actor at step 1234' in evaluated.stdout
+  assert '| run | default | pass |' in evaluated.stdout
+  learner = evaluate_binary(f'--checkpoint={path}', '--actor=learner', '--stages=steady')
+  assert learner.returncode == 1 and '| walk | default | FAIL | fell' in learner.stdout
+  for args, message in (([f'--checkpoint={path}', '--policy=zero'], 'one of --policy and'),
+                        (['--policy=zero', '--actor=learner'], '--actor picks an actor'),
+                        ([f'--checkpoint={tmp_path}/missing.pt'], 'no checkpoint at')):
+    bad = evaluate_binary(*args, '--stages=steady')
     assert bad.returncode != 0 and message in bad.stderr, bad.stderr[-500:]

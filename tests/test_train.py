@@ -91,11 +91,11 @@ def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path
                                                                          caplog):
   calls = []
 
-  def fake_gate(actor, workdir, run_config):  # fails once, then passes
+  def fake_gate(actor, config, stop_early, folder):  # fails once, then passes
     calls.append(len(calls))
     check = gate.Check('walk', 'default', len(calls) >= 2, 'synthetic')
-    return check.passed, [check]
-  monkeypatch.setattr(train, 'gate_actor', fake_gate)
+    return [check], check.passed
+  monkeypatch.setattr(gate, 'evaluate_actor', fake_gate)
   with caplog.at_level(logging.INFO):
     run_in_process(tmp_path, total_steps=500, eval_every=50, gate=True)
   assert calls == [0, 1]  # not run again once passed

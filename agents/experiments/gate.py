@@ -21,9 +21,14 @@ training's cheap form of the gate runs them stage by stage and stops at the firs
 """
 
 import dataclasses
+import os
+import shutil
+import tempfile
 
 import numpy as np
+import torch
 
+from agents import policy as policy_lib
 from agents.experiments import trials as trials_lib
 from biped_suite import suite, tasks
 
@@ -206,6 +211,21 @@ def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
       if stop_early and not all(c.passed for c in checks):
         return checks, False
   return checks, all(c.passed for c in checks)
+
+
+def evaluate_actor(actor, config, workers=1, stages=STAGES, stop_early=False, folder=None):
+  """`evaluate` on an `agents.sac.Actor` in memory with the sidecar `config` of its run,
+  through a policy file in a temporary folder (made in `folder` if given). torch's random state
+  is kept apart (loading the policy file builds networks, which draws from it), so that gating
+  an actor during training changes no training number."""
+  folder = tempfile.mkdtemp(dir=folder, prefix='.gate-')
+  try:
+    path = os.path.join(folder, 'candidate.safetensors')
+    policy_lib.save(path, actor, config)
+    with torch.random.fork_rng(devices=[]):
+      return evaluate(path, workers, stages, stop_early)
+  finally:
+    shutil.rmtree(folder)
 
 
 def table(checks):
