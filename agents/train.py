@@ -414,8 +414,8 @@ def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, w
   run's time_to_gate, None until the gate has passed."""
   verdict = ''
   if args.gate and time_to_gate is None:
-    checks, passed = gate.evaluate_actor(agent.evaluated_actor, run_config, stop_early=True,
-                                         folder=args.workdir)
+    checks, passed = gate.evaluate_actor(agent.evaluated_actor, run_config, workers=1,
+                                         stop_early=True, folder=args.workdir)
     failed = [c for c in checks if not c.passed]
     verdict = 'pass' if passed else 'fail: ' + ', '.join(f'{c.name} ({c.start})' for c in failed)
     for c in failed:  # eval.csv names the check; the log says why it failed

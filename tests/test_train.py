@@ -91,7 +91,7 @@ def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path
                                                                          caplog):
   calls = []
 
-  def fake_gate(actor, config, stop_early, folder):  # fails once, then passes
+  def fake_gate(actor, config, workers, stop_early, folder):  # fails once, then passes
     calls.append(len(calls))
     check = gate.Check('walk', 'default', len(calls) >= 2, 'synthetic')
     return [check], check.passed

@@ -213,7 +213,7 @@ def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
   return checks, all(c.passed for c in checks)
 
 
-def evaluate_actor(actor, config, workers=1, stages=STAGES, stop_early=False, folder=None):
+def evaluate_actor(actor, config, workers=2, stages=STAGES, stop_early=False, folder=None):
   """`evaluate` on an `agents.sac.Actor` in memory with the sidecar `config` of its run,
   through a policy file in a temporary folder (made in `folder` if given). torch's random state
   is kept apart (loading the policy file builds networks, which draws from it), so that gating
