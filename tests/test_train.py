@@ -20,7 +20,7 @@ from absl import flags
 
 import biped_suite
 from biped_suite import curriculum, rewards
-from agents import checkpoint, options, policy, sac, train
+from agents import checkpoint, evaluate, options, policy, sac, train
 from agents.actor_worker import Updates
 from agents.experiments import gate
 from agents.collector import ActorCopy, Collector, CollectorProcess, unpack
@@ -149,7 +149,7 @@ def binary(workdir, total_steps):
   return args
 
 
-def test_an_averaged_actor_is_evaluated_and_saved_and_learning_is_unchanged(tmp_path):
+def test_an_averaged_actor_is_evaluated_saved_and_read_back_and_learning_is_unchanged(tmp_path):
   plain, averaged = tmp_path / 'plain', tmp_path / 'averaged'
   run_in_process(plain, total_steps=300)
   agent = run_in_process(averaged, total_steps=300, eval_every=150, actor_average_rate=0.01)
@@ -162,6 +162,11 @@ def test_an_averaged_actor_is_evaluated_and_saved_and_learning_is_unchanged(tmp_
     assert torch.equal(saved[name], value)
   assert not all(torch.equal(state['actor'][n], v) for n, v in state['actor_average'].items())
   assert agent.evaluated_actor is agent.actor_average
+  for which, expected in (('evaluated', agent.actor_average), ('learner', agent.actor)):
+    read, _, step = evaluate.checkpoint_actor(str(averaged / 'checkpoint.pt'), which)
+    assert step == 300  # the gate's command reads the trainer's names for both actors
+    for name, value in expected.state_dict().items():
+      assert torch.equal(read.state_dict()[name], value), (which, name)
 
 
 def test_kill_then_resume_reproduces_the_uninterrupted_run(tmp_path):
