@@ -176,11 +176,12 @@ SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
 # step heights of §3.4. The rest came from seed 1, which with R3's settings alone never found
 # a slow gait and then would not brake from a run: a start speed drawn per episode, LP3 from
 # 600k steps with commands to the gate's 2.93 and a ramped switch in half its episodes, a fall
-# penalty, and an averaged actor for the evaluations. Seed 1 of these passed at 1.82M steps.
+# penalty, and an averaged actor for the evaluations. Seed 1 of these passed at 1.82M steps;
+# seed 0 did not, its run a skip, until f_sym moved from the reward into an actor mirror loss.
 RECIPES = {
     'paper': {},
     'default': dict(total_steps=3_000_000, curriculum='scaled', phase_ends=(150_000, 600_000),
-                    forward_threshold=0.3, low_command_probability=0.5,
+                    symmetry='loss', forward_threshold=0.3, low_command_probability=0.5,
                     step_height_range=(0.0, 0.015), initial_speed_range=(0.0, 0.5),
                     lp3_omega_v_range=(0.0, 2.93), command_switch_probability=0.5,
                     command_switch_from='LP3', fall_penalty=50.0, actor_average_rate=1e-4),

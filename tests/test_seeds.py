@@ -31,9 +31,9 @@ def _sidecar(seed_dir):
   return json.loads(_read(seed_dir, 'best.json'))
 
 
-def test_the_committed_seeds_are_of_seeds_0_1_2():
-  # The recipe is done when all three pass; until then the seeds that have passed are here.
-  assert SEED_DIRS and set(SEED_DIRS) <= {'seed_0', 'seed_1', 'seed_2'}
+def test_the_committed_seeds_are_seeds_0_1_2():
+  # The recipe is done when all three pass.
+  assert SEED_DIRS == ['seed_0', 'seed_1', 'seed_2']
 
 
 @pytest.mark.parametrize('seed_dir', SEED_DIRS)

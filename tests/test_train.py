@@ -577,6 +577,7 @@ def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_
   assert parse('--workdir=w', '--recipe=paper') == dataclasses.replace(paper, workdir='w')
   # A flag given wins over its recipe, even at the paper's value.
   assert parse('--forward_threshold=0').forward_threshold == 0.0
+  assert parse('--symmetry=reward').symmetry == 'reward'
   assert parse('--recipe=paper', '--initial_speed=0.5').initial_speed == 0.5
   assert parse('--step_height_range=0,0.01').step_height_range == (0.0, 0.01)
   # The recipe's phase ends keep their shares of a run of another length; a flag still wins.
