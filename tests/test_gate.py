@@ -185,7 +185,7 @@ def test_the_binary_exits_1_on_a_failing_policy_and_on_bad_input():
     assert bad.returncode != 0 and message in bad.stderr, bad.stderr[-500:]
 
 
-SEED_2_BEST = os.path.join(ROOT, 'agents', 'pretrained', 'seeds', 'seed_2', 'best.safetensors')
+SEED_0_BEST = os.path.join(ROOT, 'agents', 'pretrained', 'seeds', 'seed_0', 'best.safetensors')
 
 
 def write_checkpoint(path, learner, average=None, config=None):
@@ -226,7 +226,7 @@ def test_a_checkpoint_s_evaluated_actor_is_its_average_and_else_its_learner(tmp_
 
 def test_the_binary_gates_the_actor_of_a_checkpoint_that_it_is_asked_for(tmp_path):
   """The average is a walking policy (seed 2's) and the learner a = 0: only the first passes."""
-  walker = policy.load(SEED_2_BEST)
+  walker = policy.load(SEED_0_BEST)
   path = write_checkpoint(tmp_path / 'checkpoint.pt', zero_actor(walker.meta['hidden']),
                           walker.actor, walker.meta['config'])
   evaluated = evaluate_binary(f'--checkpoint={path}', '--stages=steady')
