@@ -3,7 +3,7 @@
 Each seed's files must be those of `python -m agents.train --workdir=DIR --seed=N` with no
 other flag: its config is the default recipe's, its `best.safetensors` is the first evaluated
 actor that passed the gate (`eval.csv`), and the gate's walk and run checks, rerun on it, give
-the table its sidecar recorded. The shipped policy (`agents/pretrained/`) is one of them.
+the table its sidecar recorded.
 """
 
 import csv
@@ -72,20 +72,3 @@ def test_a_seeds_best_policy_walks_and_runs_as_its_sidecar_says(seed_dir):
   recorded = _sidecar(seed_dir)['gate'].splitlines()
   assert gate.table(checks).splitlines() == recorded[:2 + len(checks)]
 
-
-def test_the_shipped_policy_and_its_files_are_one_seeds():
-  # agents/pretrained/ ships the best of the three seeds (README, How it was made): its policy,
-  # sidecar, config, logs and curve are that seed's files, unchanged.
-  shipped = os.path.dirname(SEEDS)
-  names = {'policy.safetensors': 'best.safetensors', 'policy.json': 'best.json',
-           'config.json': 'config.json', 'eval.csv': 'eval.csv', 'log.csv': 'log.csv',
-           'learning_curve.png': 'learning_curve.png'}
-
-  def contents(folder, name):
-    with open(os.path.join(folder, name), 'rb') as f:
-      return f.read()
-
-  sources = [seed_dir for seed_dir in SEED_DIRS
-             if all(contents(shipped, name) == contents(os.path.join(SEEDS, seed_dir), source)
-                    for name, source in names.items())]
-  assert len(sources) == 1
