@@ -225,7 +225,7 @@ def test_a_checkpoint_s_evaluated_actor_is_its_average_and_else_its_learner(tmp_
 
 
 def test_the_binary_gates_the_actor_of_a_checkpoint_that_it_is_asked_for(tmp_path):
-  """The average is a walking policy (seed 2's) and the learner a = 0: only the first passes."""
+  """The average is a walking policy (seed 0's) and the learner a = 0: only the first passes."""
   walker = policy.load(SEED_0_BEST)
   path = write_checkpoint(tmp_path / 'checkpoint.pt', zero_actor(walker.meta['hidden']),
                           walker.actor, walker.meta['config'])

@@ -71,4 +71,3 @@ def test_a_seeds_best_policy_walks_and_runs_as_its_sidecar_says(seed_dir):
   assert passed
   recorded = _sidecar(seed_dir)['gate'].splitlines()
   assert gate.table(checks).splitlines() == recorded[:2 + len(checks)]
-
