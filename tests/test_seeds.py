@@ -2,8 +2,8 @@
 
 Each seed's files must be those of `python -m agents.train --workdir=DIR --seed=N` with no
 other flag: its config is the default recipe's, its `best.safetensors` is the first evaluated
-actor that passed the gate (`eval.csv`), and the gate's walk and run checks, rerun on it, give
-the table its sidecar recorded.
+actor that passed the gate (`eval.csv`), and the gate's walk and run checks, rerun on it, pass;
+on the CPU that made the seed they give the very table its sidecar recorded.
 """
 
 import csv
@@ -15,6 +15,7 @@ import pytest
 
 from agents import options
 from agents.experiments import gate
+from agents.experiments import report
 
 SEEDS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
                      'pretrained', 'seeds')
@@ -68,6 +69,11 @@ def test_a_seeds_files_name_no_machine_path(seed_dir):
 def test_a_seeds_best_policy_walks_and_runs_as_its_sidecar_says(seed_dir):
   checks, passed = gate.evaluate(os.path.join(SEEDS, seed_dir, 'best.safetensors'), workers=1,
                                  stages=('steady',))
-  assert passed
-  recorded = _sidecar(seed_dir)['gate'].splitlines()
-  assert gate.table(checks).splitlines() == recorded[:2 + len(checks)]
+  assert passed, gate.table(checks)
+  rerun = gate.table(checks).splitlines()
+  recorded = _sidecar(seed_dir)['gate'].splitlines()[:len(rerun)]
+  # The check, start and verdict columns hold on any CPU; the distances and speeds repeat
+  # exactly only on the CPU that made the seed, which its report names (README, Set-up).
+  assert [row.split(' | ')[:3] for row in rerun] == [row.split(' | ')[:3] for row in recorded]
+  if report.cpu_line() in _read(seed_dir, os.path.join('report', 'summary.md')):
+    assert rerun == recorded
