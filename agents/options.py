@@ -170,7 +170,7 @@ SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
                           if field.metadata['group'] == SPEED)
 
 # The project's recipe: what differs from the paper's literal reading, and why (BUILD_NOTES,
-# from "Learning to walk" to "The recipe: candidate O's options"). Without a forward-speed
+# from "Learning to walk" to "The recipe: the mirror loss, three seeds"). Without a forward-speed
 # floor the agent learns to stand (run A); without a share of episodes at the lowest command,
 # the gait at ω_v = 0 stays fast (run B). Steps drawn per episode make the gaits robust to the
 # step heights of §3.4. The rest came from seed 1, which with R3's settings alone never found

@@ -1,7 +1,8 @@
 r"""Trains SAC on the passive biped with the curriculum of Table 2.
 
-    python -m agents.train --workdir=runs/paper --total_steps=10000000
-    python -m agents.train --workdir=runs/paper --resume      # continue after a stop
+    python -m agents.train --workdir=runs/default                  # the project's recipe
+    python -m agents.train --workdir=runs/default --resume         # continue after a stop
+    python -m agents.train --workdir=runs/paper --recipe=paper     # Table 2 read literally
 
 Writes to --workdir: `log.csv` (one row per episode), `eval.csv` (periodic evaluation at
 ω_v ∈ {0, 1, 2.5}, and the gate's verdict), `checkpoint.pt` (+ `replay.pt`) every
