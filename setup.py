@@ -8,7 +8,8 @@ setuptools.setup(
     description=('dm_control composer domain of an underactuated passive biped, and a SAC '
                  'agent that walks, runs and switches gait from one speed command.'),
     python_requires='>=3.10',
-    packages=['biped_suite', 'biped_suite.xml', 'agents', 'agents.experiments'],
+    packages=setuptools.find_packages(include=['biped_suite', 'agents', 'agents.*']) + [
+        'biped_suite.xml'],
     # xml/ sits at the top of the source tree and installs as biped_suite/xml/.
     package_dir={'biped_suite.xml': 'xml'},
     package_data={'biped_suite.xml': ['*.xml'], 'agents': ['pretrained/*']},
