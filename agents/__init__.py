@@ -2,6 +2,10 @@
 dm_env's TimeStep, and reads only the suite's public names (observation layout, mirror maps,
 actuator scale, default starts)."""
 
-from agents import triton_isolation
+import os
 
-triton_isolation.load_triton()  # before torch imports it; see the module's docstring
+# Without MUJOCO_GL, dm_control picks GLFW, which without a display cannot render and warns at
+# import. On such a machine the agent's processes name no renderer; MUJOCO_GL=egl renders.
+if 'MUJOCO_GL' not in os.environ and not (os.environ.get('DISPLAY')
+                                          or os.environ.get('WAYLAND_DISPLAY')):
+  os.environ['MUJOCO_GL'] = 'disable'

@@ -132,10 +132,11 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
   """
   warmup = 1000
   with tempfile.TemporaryDirectory() as workdir:
-    train.train(options.RunOptions(
-        workdir=workdir, total_steps=warmup + steps, learning_starts=warmup, eval_every=10**9,
-        checkpoint_every=10**9, replay_size=50_000, progress_every=10**9, collector=collector,
-        actor_gradients=actor_gradients, without_lp1=lp3, without_lp2=lp3))
+    train.train(options.RunOptions(**{
+        **options.PAPER, 'workdir': workdir, 'total_steps': warmup + steps,
+        'learning_starts': warmup, 'eval_every': 10**9, 'checkpoint_every': 10**9,
+        'replay_size': 50_000, 'progress_every': 10**9, 'collector': collector,
+        'actor_gradients': actor_gradients, 'without_lp1': lp3, 'without_lp2': lp3}))
     with open(os.path.join(workdir, 'log.csv')) as f:
       rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
   if len(rows) < 2:

@@ -2,8 +2,8 @@
 
 The trainer's flags, the checkpoint's config (`recorded`), the policy sidecar and the task
 options of every environment of a run (`TASK_OPTIONS`) derive from it. Its defaults are the
-paper's literal reading (§2.3, Table 2); a recipe (`RECIPES`) is a set of changed defaults, and
-`python -m agents.train` uses the project's recipe unless told `--recipe=paper`.
+project's recipe, what a bare `python -m agents.train` runs; `PAPER` is the overlay that reads
+§2.3 and Table 2 literally (`--recipe=paper`).
 """
 
 import dataclasses
@@ -32,21 +32,22 @@ def option(default, help, *, group=RESULT, task=False,  # pylint: disable=redefi
 
 @dataclasses.dataclass(frozen=True)
 class RunOptions:
-  """Everything `agents.train` needs; the defaults are the paper's."""
+  """Everything `agents.train` needs; the defaults are the project's recipe."""
 
   workdir: Optional[str] = option(None, 'Folder for logs, checkpoints and the policy file.',
                                   group=RUN)
   resume: bool = option(False, 'Continue from --workdir/checkpoint.pt if it exists.', group=RUN)
-  total_steps: int = option(10_000_000, 'Environment steps in all (the paper: 10M).')
+  total_steps: int = option(3_000_000, 'Environment steps in all.')
   seed: int = option(0, 'Seed of the environment, the networks and the replay draws.')
   curriculum: str = option(
-      'paper', 'paper: Table 2 at its step counts (LP1 to 0.5M, LP2 to 3M, then LP3); '
+      'scaled', 'paper: Table 2 at its step counts (LP1 to 0.5M, LP2 to 3M, then LP3); '
       'scaled: the same phase shares stretched to --total_steps.', choices=('paper', 'scaled'))
   phase_ends: tuple = option(
-      (), 'lp1_end,lp2_end [steps]: LP1 ends and LP2 ends (LP3 starts) at these steps, and LP3 '
-      "runs to --total_steps, in place of --curriculum's schedule.")
+      (150_000, 600_000), 'lp1_end,lp2_end [steps]: LP1 ends and LP2 ends (LP3 starts) at '
+      "these steps, and LP3 runs to --total_steps, in place of --curriculum's schedule; not "
+      'given, they keep their shares of another --total_steps.')
   symmetry: str = option(
-      'reward', 'f_sym (Eq. 7) added to the reward as the paper does, as an actor mirror loss '
+      'loss', 'f_sym (Eq. 7) added to the reward as the paper does, as an actor mirror loss '
       '(Yu et al. 2018), or not at all.', choices=('reward', 'loss', 'off'))
   learning_starts: int = option(5_000, 'Uniform random actions before learning starts.')
   replay_size: int = option(1_000_000, 'Replay capacity: the most recent transitions.')
@@ -58,25 +59,25 @@ class RunOptions:
   tau: float = option(Config.tau, 'Polyak rate of the target critics.')
   lr: float = option(Config.actor_lr, 'Adam learning rate of actor and critics.')
   actor_average_rate: float = option(
-      Config.actor_average_rate, "Polyak rate of an average of the actor's weights that the "
+      1e-4, "Polyak rate of an average of the actor's weights that the "
       'evaluations, the gate and the policy files use in place of the actor; learning and '
-      'acting are unchanged (0: the actor itself, as the paper).')
+      'acting are unchanged (0: the actor itself).')
   normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).', task=True)
   fixed_omega_v_range: tuple = option((), 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
   omega_v_range: tuple = option((), 'low,high: ω_v range of every phase (default: Table 2).')
   lp3_omega_v_range: tuple = option(
-      (), 'low,high: ω_v range of LP3 alone (default: Table 2, 0–2.5; the gate sweeps 0–2.93).')
+      (0.0, 2.93), 'low,high: ω_v range of LP3 alone (empty: Table 2, 0–2.5; the gate sweeps '
+      '0–2.93).')
   low_command_probability: float = option(
-      0.0, 'Share of episodes at the lowest ω_v of the phase instead of a uniform draw '
-      '(0: the paper).')
+      0.5, 'Share of episodes at the lowest ω_v of the phase instead of a uniform draw.')
   lp3_low_command_probability: Optional[float] = option(
       None, "Share of LP3's episodes at its lowest ω_v (default: --low_command_probability).")
   command_switch_probability: float = option(
-      0.0, f'Share of episodes whose ω_v changes once: at a time drawn from {SWITCH_WINDOW[0]:g}–'
-      f'{SWITCH_WINDOW[1]:g} s it ramps over {RAMP_DURATION:g} s to a second draw (0: the paper, '
-      'one command per episode).')
+      0.5, f'Share of episodes whose ω_v changes once: at a time drawn from {SWITCH_WINDOW[0]:g}–'
+      f'{SWITCH_WINDOW[1]:g} s it ramps over {RAMP_DURATION:g} s to a second draw (0: one '
+      'command per episode).')
   command_switch_from: str = option(
-      'LP1', 'The first learning phase with --command_switch_probability; earlier phases keep '
+      'LP3', 'The first learning phase with --command_switch_probability; earlier phases keep '
       'one command per episode.', choices=('LP1', 'LP2', 'LP3'))
   init_from: Optional[str] = option(
       None, 'A checkpoint.pt whose networks and optimiser state start this run at step 0; the '
@@ -84,17 +85,17 @@ class RunOptions:
       'one for --learning_starts steps.')
   without_lp1: bool = option(False, 'Drop LP1 (Fig. 13F).')
   without_lp2: bool = option(False, 'Drop LP2 (Fig. 13E).')
-  forward_threshold: float = option(0.0, 'f_forward = −C1 when ẋ is below this [m/s].',
+  forward_threshold: float = option(0.3, 'f_forward = −C1 when ẋ is below this [m/s].',
                                     task=True)
   fall_penalty: float = option(
-      0.0, 'f_fall = −this [reward units] on the step that falls, inside the bracket of Eq. 2 '
-      '(0: the paper, where a fall costs only the reward it forgoes).', task=True)
+      50.0, 'f_fall = −this [reward units] on the step that falls, inside the bracket of Eq. 2 '
+      '(0: a fall costs only the reward it forgoes).', task=True)
   initial_speed: float = option(tasks.INITIAL_SPEED, 'Forward hip speed at reset [m/s].',
                                 task=True)
   initial_speed_range: tuple = option(
-      (), 'low,high [m/s]: start each training episode at a forward hip speed drawn from '
-      '[low, high] in place of --initial_speed (default: every episode at --initial_speed, as '
-      'the paper); evaluations start at --initial_speed.')
+      (0.0, 0.5), 'low,high [m/s]: start each training episode at a forward hip speed drawn '
+      'from [low, high] in place of --initial_speed (empty: every episode at --initial_speed; '
+      'a given --initial_speed empties it); evaluations start at --initial_speed.')
   lp3_initial_speed_range: tuple = option(
       (), "low,high [m/s]: the start speed range of LP3's training episodes alone (default: "
       'the start of the other phases).')
@@ -103,8 +104,8 @@ class RunOptions:
   hip_spring: str = option('leg_to_hip', 'Hip spring layout.', task=True,
                            choices=('leg_to_hip', 'leg_to_leg'))
   step_height_range: tuple = option(
-      (), 'low,high [m]: train every episode on the stepped terrain of §3.4 with a step height '
-      'drawn from [low, high] (default: flat ground, as the paper).')
+      (0.0, 0.015), 'low,high [m]: train every episode on the stepped terrain of §3.4 with a '
+      'step height drawn from [low, high] (empty: flat ground).')
   k_hip: Optional[float] = option(None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).',
                                   task=True)
   c_hip: Optional[float] = option(None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).',
@@ -169,65 +170,68 @@ TASK_OPTIONS = tuple(name for name, field in FIELDS.items() if field.metadata['t
 SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
                           if field.metadata['group'] == SPEED)
 
-# The project's recipe: what differs from the paper's literal reading, and why (BUILD_NOTES,
-# from "Learning to walk" to "The recipe: the mirror loss, three seeds"). Without a forward-speed
-# floor the agent learns to stand (run A); without a share of episodes at the lowest command,
-# the gait at ω_v = 0 stays fast (run B). Steps drawn per episode make the gaits robust to the
-# step heights of §3.4. The rest came from seed 1, which with R3's settings alone never found
-# a slow gait and then would not brake from a run: a start speed drawn per episode, LP3 from
-# 600k steps with commands to the gate's 2.93 and a ramped switch in half its episodes, a fall
-# penalty, and an averaged actor for the evaluations. Seed 1 of these passed at 1.82M steps;
-# seed 0 did not, its run a skip, until f_sym moved from the reward into an actor mirror loss.
-RECIPES = {
-    'paper': {},
-    'default': dict(total_steps=3_000_000, curriculum='scaled', phase_ends=(150_000, 600_000),
-                    symmetry='loss', forward_threshold=0.3, low_command_probability=0.5,
-                    step_height_range=(0.0, 0.015), initial_speed_range=(0.0, 0.5),
-                    lp3_omega_v_range=(0.0, 2.93), command_switch_probability=0.5,
-                    command_switch_from='LP3', fall_penalty=50.0, actor_average_rate=1e-4),
-}
+# §2.3 and Table 2 read literally, where the project's recipe (the defaults above) differs.
+# Why each default differs, and the study that chose it: BUILD_NOTES, "The recipe's studies in
+# one table".
+PAPER = dict(total_steps=10_000_000, curriculum='paper', phase_ends=(), symmetry='reward',
+             forward_threshold=0.0, low_command_probability=0.0, step_height_range=(),
+             initial_speed_range=(), lp3_omega_v_range=(), command_switch_probability=0.0,
+             command_switch_from='LP1', fall_penalty=0.0, actor_average_rate=0.0)
+RECIPES = {'default': {}, 'paper': PAPER}
 
 
 def recipe(name, total_steps=None):
-  """The options of recipe `name` for a run of `total_steps` (default: the recipe's own). Its
-  phase ends scale with the run's length, keeping each phase's share, as --curriculum=scaled
-  scales Table 2's."""
-  values = dict(RECIPES[name])
-  if total_steps is not None and 'total_steps' in values:
+  """The recorded options of recipe `name` for a run of `total_steps` (default: the recipe's
+  own). Its phase ends scale with the run's length, keeping each phase's share, as
+  --curriculum=scaled scales Table 2's."""
+  if name not in RECIPES:
+    raise ValueError(f'unknown recipe {name!r}; valid: {sorted(RECIPES)}')
+  values = {**{n: f.default for n, f in FIELDS.items() if f.metadata['group'] != RUN},
+            **RECIPES[name]}
+  if total_steps is not None:
     scale = total_steps / values['total_steps']
     values['total_steps'] = total_steps
-    if 'phase_ends' in values:
-      values['phase_ends'] = tuple(round(end * scale) for end in values['phase_ends'])
+    values['phase_ends'] = tuple(round(end * scale) for end in values['phase_ends'])
   return values
 
 
 def from_recorded(config):
   """The `RunOptions` of a recorded config: options it lacks (written before they existed)
   take the paper's value, which is what those runs did."""
-  return RunOptions(**{name: config[name] for name in FIELDS
-                       if name in config and FIELDS[name].metadata['group'] != RUN})
+  return RunOptions(**{**recipe('paper'), **{name: config[name] for name in FIELDS
+                                             if name in config
+                                             and FIELDS[name].metadata['group'] != RUN}})
 
 
 def define_flags(flag_values):
   """One flag per `RunOptions` field, with its default and help, and --recipe."""
   from absl import flags  # pylint: disable=g-import-not-at-top
-  recipes = ', '.join(f'{name}: {values or "the paper literal"}'
-                      for name, values in RECIPES.items())
   flags.DEFINE_enum('recipe', 'default', list(RECIPES),
-                    f'Defaults of the run ({recipes}); a flag given overrides its recipe.',
-                    flag_values=flag_values)
+                    "default: the project's recipe, the defaults below; paper: §2.3 and Table 2 "
+                    'read literally, the values each option names as the paper\'s. A flag given '
+                    'overrides its recipe.', flag_values=flag_values)
   for name, field in FIELDS.items():
     meta = field.metadata
-    kwargs = dict(name=name, default=field.default, help=meta['help'], flag_values=flag_values)
+    help_text = meta['help']
+    if name in PAPER:
+      help_text += f' [--recipe=paper: {_flag_text(PAPER[name]) or "empty"}]'
+    kwargs = dict(name=name, default=field.default, help=help_text, flag_values=flag_values)
     if meta['choices']:
       flags.DEFINE_enum(enum_values=list(meta['choices']), **kwargs)
     elif field.type is tuple:
-      flags.DEFINE_list(**{**kwargs, 'default': []})
+      flags.DEFINE_list(**{**kwargs, 'default': _flag_text(field.default)})
     else:
       define = {bool: flags.DEFINE_bool, int: flags.DEFINE_integer, float: flags.DEFINE_float,
                 Optional[float]: flags.DEFINE_float, str: flags.DEFINE_string,
                 Optional[str]: flags.DEFINE_string}[field.type]
       define(**kwargs)
+
+
+def _flag_text(value):
+  """`value` as a flag writes it: a range as 'low,high' ('' when empty)."""
+  if isinstance(value, tuple):
+    return ','.join(f'{v:g}' for v in value)
+  return f'{value:g}' if isinstance(value, float) else str(value)
 
 
 def from_flags(flag_values, recorded=None):
@@ -241,7 +245,7 @@ def from_flags(flag_values, recorded=None):
                   None if total_steps.using_default_value else total_steps.value)
     if not flag_values['initial_speed'].using_default_value:
       # A start speed given replaces the recipe's range of start speeds: they exclude each other.
-      base.pop('initial_speed_range', None)
+      base['initial_speed_range'] = ()
   values = {}
   for name, field in FIELDS.items():
     flag = flag_values[name]

@@ -36,6 +36,7 @@ from biped_suite import curriculum, suite
 
 FLAGS = flags.FLAGS
 options.define_flags(FLAGS)
+flags.adopt_module_key_flags(options)  # --help lists them, not only --helpfull
 
 EVAL_COMMANDS = (0.0, 1.0, 2.5)
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',

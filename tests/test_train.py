@@ -29,8 +29,13 @@ from agents.sac import SAC, Actor, Config
 from sac_reference import f_sym, sample
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAST = dict(learning_starts=100, checkpoint_every=150, eval_every=10**9, replay_size=5000,
-            progress_every=0.5, gate=False)
+# The paper's options (what these tests were written for) at a small scale.
+FAST = dict(options.PAPER, learning_starts=100, checkpoint_every=150, eval_every=10**9,
+            replay_size=5000, progress_every=0.5, gate=False)
+
+
+def paper_options(**overrides):
+  return options.RunOptions(**{**options.PAPER, **overrides})
 
 
 def run_in_process(workdir, **overrides):
@@ -376,12 +381,12 @@ def test_command_switches_start_in_the_phase_named(tmp_path):
                  command_switch_from='LP2', curriculum='scaled')
   phases = json.loads((tmp_path / 'config.json').read_text())['phases']
   assert [p['command_switch_probability'] for p in phases] == [0.0, 0.5, 0.5]
-  args = options.RunOptions(command_switch_probability=0.25, without_lp1=True)
+  args = paper_options(command_switch_probability=0.25, without_lp1=True)
   assert [p.command_switch_probability for p in train.build_curriculum(args).phases] == [0.25] * 2
   assert all(p.command_switch_probability == 0 for p in train.build_curriculum(
-      options.RunOptions(command_switch_from='LP3')).phases)  # no share: no switches anywhere
+      paper_options(command_switch_from='LP3')).phases)  # no share: no switches anywhere
   with pytest.raises(ValueError, match='command_switch_from must be one of'):
-    options.RunOptions(command_switch_probability=0.5, command_switch_from='LP4')
+    paper_options(command_switch_probability=0.5, command_switch_from='LP4')
   with pytest.raises(ValueError, match=r'in \[0, 1\]'):
     run_in_process(tmp_path / 'x', total_steps=100, command_switch_probability=1.5)
   assert not (tmp_path / 'x').exists()
@@ -393,9 +398,9 @@ def test_lp3_low_command_probability_sets_lp3_alone(tmp_path):
   config = json.loads((tmp_path / 'config.json').read_text())
   assert config['lp3_low_command_probability'] == 0.2
   assert [p['low_command_probability'] for p in config['phases']] == [0.5, 0.5, 0.2]
-  args = options.RunOptions(lp3_low_command_probability=0.0)  # given at 0, it is still LP3's
+  args = paper_options(lp3_low_command_probability=0.0)  # given at 0, it is still LP3's
   assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0, 0, 0]
-  args = options.RunOptions(low_command_probability=0.4, without_lp2=True)
+  args = paper_options(low_command_probability=0.4, without_lp2=True)
   assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0.4] * 2
   for bad in (-0.1, 1.5):
     with pytest.raises(ValueError, match=r'low command probability must be in \[0, 1\]'):
@@ -418,7 +423,7 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
   for (step, old, new), before in zip(changes, [0] + [c[0] for c in changes]):
     assert (old, new) == (phase(before), phase(step))
   for schedule in ('paper', 'scaled'):  # the ends replace either schedule
-    args = options.RunOptions(total_steps=3_000_000, curriculum=schedule,
+    args = paper_options(total_steps=3_000_000, curriculum=schedule,
                               phase_ends=(150_000, 600_000))
     assert [p.end_step for p in train.build_curriculum(args).phases] == [
         150_000, 600_000, 3_000_000]
@@ -430,7 +435,7 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
 
 
 def test_lp3_initial_speed_range_sets_lp3_alone(tmp_path):
-  args = options.RunOptions(initial_speed_range=(0.0, 0.5), lp3_initial_speed_range=(0.0, 2.5))
+  args = paper_options(initial_speed_range=(0.0, 0.5), lp3_initial_speed_range=(0.0, 2.5))
   assert [p.initial_speed_range for p in train.build_curriculum(args).phases] == [
       None, None, (0.0, 2.5)]
   assert train.task_kwargs(args)['initial_speed_range'] == (0.0, 0.5)  # LP1 and LP2's start
@@ -459,7 +464,7 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
   run = dict(total_steps=total, symmetry=symmetry, curriculum='scaled')
   trained = run_in_process(tmp_path, actor_gradients=actor_gradients, **run)
 
-  args = options.RunOptions(**FAST, **run)
+  args = options.RunOptions(**{**FAST, **run})
   torch.manual_seed(0)
   agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, Config(),
               mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
@@ -571,10 +576,11 @@ def parse(*argv):
 
 
 def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_both():
-  paper = options.RunOptions()
-  default = parse('--workdir=w')
-  assert default == dataclasses.replace(paper, workdir='w', **options.RECIPES['default'])
-  assert parse('--workdir=w', '--recipe=paper') == dataclasses.replace(paper, workdir='w')
+  default = options.RunOptions()
+  assert parse('--workdir=w') == dataclasses.replace(default, workdir='w')
+  assert parse('--workdir=w', '--recipe=paper') == dataclasses.replace(default, workdir='w',
+                                                                       **options.PAPER)
+  assert options.recipe('paper')['phase_ends'] == () and default.total_steps == 3_000_000
   # A flag given wins over its recipe, even at the paper's value.
   assert parse('--forward_threshold=0').forward_threshold == 0.0
   assert parse('--symmetry=reward').symmetry == 'reward'
@@ -588,6 +594,26 @@ def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_
   assert parse('--initial_speed=0.5').initial_speed_range == ()
   with pytest.raises(ValueError, match='not both'):
     parse('--initial_speed=0.5', '--initial_speed_range=0,0.5')
+
+
+def test_help_shows_the_defaults_that_a_bare_run_records():
+  """Every option's default in --help is its value in a bare run's config.json."""
+  result = subprocess.run([sys.executable, '-m', 'agents.train', '--help'], cwd=ROOT,
+                          capture_output=True, text=True)  # absl's --help exits 1
+  shown = {}  # flag: the default --help shows (None where it shows none)
+  for block in result.stdout.split('\n  --')[1:]:
+    default = re.search(r"\(default: '([^']*)'\)", block)
+    shown[re.match(r'(?:\[no\])?(\w+):', block)[1]] = default and default[1]
+  recorded = options.RunOptions().recorded()
+  assert shown['recipe'] == 'default'
+  for name, value in recorded.items():
+    if value is None or isinstance(value, (bool, str)):
+      assert shown[name] == (value if value is None else str(value).lower()
+                             if isinstance(value, bool) else value), name
+    elif isinstance(value, list):
+      assert [float(v) for v in shown[name].split(',') if v] == value, name
+    else:
+      assert type(value)(shown[name]) == value, name
 
 
 def test_run_options_refuse_bad_values_with_the_option_named(tmp_path):
