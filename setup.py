@@ -25,7 +25,8 @@ setuptools.setup(
     ],
     extras_require={
         'sweep': ['ray>=2.9'],                # agents.sweep: many trainings, locally or on a cluster
-        'test': ['pytest>=7', 'ray>=2.9'],    # the tests cover agents.sweep too
+        # The tests cover agents.sweep, and a third-party agent beside the environment.
+        'test': ['pytest>=7', 'ray>=2.9', 'stable-baselines3>=2.0', 'shimmy[dm-control]>=1.0'],
         'bench': ['stable-baselines3>=2.0', 'gymnasium>=0.29'],
     },
 )

@@ -8,7 +8,7 @@ collector's and the actor worker's, `--collector` and `--actor_gradients`), and 
 also the collector's cost per control step and a replay draw from a full 1M buffer.
 stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
 better one is the baseline. `--threads` (of agents.train) sets torch threads for the rest;
-glibc's malloc keeps freed memory (`agents.malloc`) for all, as in training.
+glibc's malloc keeps freed memory (`agents.learner.malloc`) for all, as in training.
 """
 
 import csv
@@ -20,11 +20,12 @@ import numpy as np
 import torch
 from absl import app, flags
 
-from agents import malloc, options, train
-from agents.actor_worker import ActorWorker, Updates
-from agents.collector import Collector
-from agents.replay import Replay
-from agents.sac import SAC, Config
+from agents.learner import malloc
+from agents.learner.actor_worker import ActorWorker, Updates
+from agents.learner.replay import Replay
+from agents.learner.sac import SAC, Config
+from agents.training import loop, options
+from agents.training.collector import Collector
 from biped_suite import ACTION_SIZE, OBSERVATION_SIZE, curriculum
 
 _UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
@@ -34,7 +35,7 @@ OBS, ACT, HIDDEN, BATCH = OBSERVATION_SIZE, ACTION_SIZE, Config.hidden, Config.b
 
 
 def this_agent_rate(updates, with_worker):
-  """Updates/s of `agents.sac.SAC` on random batches, with an `ActorWorker` process when
+  """Updates/s of `agents.learner.sac.SAC` on random batches, with an `ActorWorker` process when
   `with_worker`. Back-to-back updates leave nothing to overlap, so this side mostly claims
   the TD target and the worker computes the actor's gradients only."""
   agent = SAC(OBS, ACT)
@@ -132,7 +133,7 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
   """
   warmup = 1000
   with tempfile.TemporaryDirectory() as workdir:
-    train.train(options.RunOptions(**{
+    loop.train(options.RunOptions(**{
         **options.PAPER, 'workdir': workdir, 'total_steps': warmup + steps,
         'learning_starts': warmup, 'eval_every': 10**9, 'checkpoint_every': 10**9,
         'replay_size': 50_000, 'progress_every': 10**9, 'collector': collector,

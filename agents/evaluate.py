@@ -5,21 +5,18 @@ reasons; exit status 0 only on a pass.
     python -m agents.evaluate --policy=runs/seed0/best.safetensors --stages=steady
     python -m agents.evaluate --checkpoint=runs/seed0/checkpoint.pt --actor=learner
 
-The criteria are `agents.experiments.gate`'s (README, *The gate*). A checkpoint holds the
-learner's actor and, in a run with --actor_average_rate, the average of its weights that
-training evaluates, gates and saves: `--actor` picks one.
+The criteria are `agents.experiments.gate`'s (README, *Evaluating a policy: the gate*). A
+checkpoint holds the learner's actor and, in a run with --actor_average_rate, the average of
+its weights that training evaluates, gates and saves: `--actor` picks one.
 """
 
 import sys
 
 from absl import app, flags
 
-import biped_suite
-from agents import checkpoint, options
+from agents import command_line, policy
 from agents.experiments import gate
-from agents.sac import Actor
-
-ACTORS = ('evaluated', 'learner')
+from agents.records import checkpoint
 
 
 def define_flags():
@@ -28,28 +25,13 @@ def define_flags():
   flags.DEFINE_string('policy', None, 'A policy file (.safetensors with its sidecar).')
   flags.DEFINE_string('checkpoint', None, 'A training checkpoint (WORKDIR/checkpoint.pt), '
                       'instead of --policy.')
-  flags.DEFINE_enum('actor', 'evaluated', ACTORS, "Of a --checkpoint: the actor that training "
-                    "evaluates and gates (the average with --actor_average_rate, else the "
-                    "learner's), or the learner's own.")
+  flags.DEFINE_enum('actor', 'evaluated', policy.CHECKPOINT_ACTORS,
+                    'Of a --checkpoint: the actor that training evaluates and gates (the '
+                    "average with --actor_average_rate, else the learner's), or the learner's "
+                    'own.')
   flags.DEFINE_integer('workers', 2, 'Processes that run the trials.')
   flags.DEFINE_list('stages', list(gate.STAGES), f'Stages to run, of {gate.STAGES}.')
   flags.DEFINE_bool('stop_early', False, 'Stop at the first stage that fails.')
-
-
-def checkpoint_actor(path, which):
-  """(actor, run config, step) of the training checkpoint at `path`; `which` is one of ACTORS."""
-  if which not in ACTORS:
-    raise ValueError(f'the actor must be one of {ACTORS}, got {which!r}')
-  state = checkpoint.load(path)
-  try:
-    weights, config = state['agent'], state['config']
-    name = 'actor_average' if which == 'evaluated' and 'actor_average' in weights else 'actor'
-    actor = Actor(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE,
-                  options.from_recorded(config).hidden)
-    actor.load_state_dict(weights[name])
-  except (KeyError, TypeError, RuntimeError) as e:
-    raise checkpoint.CheckpointError(f'{path} does not hold a training run\'s actor: {e!r}') from e
-  return actor, config, state['step']
 
 
 def main(argv):
@@ -68,7 +50,7 @@ def main(argv):
     checks, passed = gate.evaluate(values.policy, values.workers, values.stages,
                                    values.stop_early)
   else:
-    actor, config, step = checkpoint_actor(values.checkpoint, values.actor)
+    actor, config, step = policy.checkpoint_actor(values.checkpoint, values.actor)
     print(f'{values.checkpoint}: the {values.actor} actor at step {step}')
     checks, passed = gate.evaluate_actor(actor, config, values.workers, values.stages,
                                          values.stop_early)
@@ -80,4 +62,5 @@ def main(argv):
 
 if __name__ == '__main__':
   define_flags()
-  app.run(main)
+  command_line.run(main, 'agents.evaluate',
+                   (policy.PolicyFileError, checkpoint.CheckpointError))

@@ -11,13 +11,17 @@ import numpy as np
 import safetensors.torch
 import torch
 
-from agents.atomic import write_atomically
-from agents.sac import Actor
+from agents.learner.sac import Actor
+from agents.records import checkpoint
+from agents.records.atomic import write_atomically
 from biped_suite import observation
 from biped_suite.walker import ACTUATOR_FORCE
 
 FORMAT = 'biped_suite.policy/1'
 BUILTINS = ('zero', 'random')
+# The actors of a training checkpoint: the one training evaluates, gates and saves (the average
+# of the learner's weights with --actor_average_rate, else the learner's), and the learner's.
+CHECKPOINT_ACTORS = ('evaluated', 'learner')
 
 
 class PolicyFileError(ValueError):
@@ -105,3 +109,19 @@ def load(path, seed=0):
   except Exception as e:  # safetensors raises several types for a damaged file.
     raise PolicyFileError(f'{path!r} is not a readable policy file: {e}') from e
   return Policy(actor, meta)
+
+
+def checkpoint_actor(path, which):
+  """(actor, run config, step) of the training checkpoint at `path`; `which` is one of
+  CHECKPOINT_ACTORS."""
+  if which not in CHECKPOINT_ACTORS:
+    raise ValueError(f'the actor must be one of {CHECKPOINT_ACTORS}, got {which!r}')
+  state = checkpoint.load(path)
+  try:
+    weights, config = state['agent'], state['config']
+    name = 'actor_average' if which == 'evaluated' and 'actor_average' in weights else 'actor'
+    actor = Actor(observation.OBSERVATION_SIZE, observation.ACTION_SIZE, int(config['hidden']))
+    actor.load_state_dict(weights[name])
+  except (KeyError, TypeError, RuntimeError) as e:
+    raise checkpoint.CheckpointError(f'{path} does not hold a training run\'s actor: {e!r}') from e
+  return actor, config, state['step']

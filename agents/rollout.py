@@ -13,13 +13,13 @@ Each experiment is a module of `agents.experiments`; this binary gives them flag
 
 import os
 
-from absl import app, flags
+from absl import flags
 
-from agents import policy as policy_lib
-from agents.experiments import energy, noise, report, steps, sweep, transition, video
-from agents.experiments.trials import ExperimentError, staged
+from agents import command_line, policy as policy_lib
+from agents.experiments import command_sweep, energy, noise, report, steps, transition, video
+from agents.experiments.trial_runner import ExperimentError, staged
 
-MODULES = {'sweep': sweep, 'energy': energy, 'noise': noise, 'steps': steps,
+MODULES = {'sweep': command_sweep, 'energy': energy, 'noise': noise, 'steps': steps,
            'transition': transition, 'video': video, 'report': report}
 EXPERIMENTS = tuple(MODULES)
 FLAGS = flags.FLAGS
@@ -50,7 +50,7 @@ def run(config):
     raise ExperimentError('--policy and --out are required')
   policy_lib.load(policy_path)  # raises PolicyFileError before anything is written
   if name in ('sweep', 'report'):
-    sweep.commands(config['omega_min'], config['omega_max'], config['omega_step'])
+    command_sweep.commands(config['omega_min'], config['omega_max'], config['omega_step'])
   if config['workers'] < 1:
     raise ExperimentError(f'--workers must be >= 1, got {config["workers"]}')
   with staged(out) as stage:
@@ -80,4 +80,4 @@ def defaults(**overrides):
 
 
 if __name__ == '__main__':
-  app.run(main)
+  command_line.run(main, 'agents.rollout', (ExperimentError, policy_lib.PolicyFileError))

@@ -19,6 +19,10 @@ ENVIRONMENT_KWARGS = ('time_limit',)
 # task_kwargs that build the walker, `walker.PassiveBiped` (the hip springs of Table 1).
 WALKER_KWARGS = tuple(name for name in inspect.signature(walker.PassiveBiped._build).parameters
                       if name not in ('self', 'name'))
+# task_kwargs that every task takes: the walker's, the reward's reading and the initial state.
+COMMON_TASK_KWARGS = tuple(
+    name for name in inspect.signature(tasks.Locomotion).parameters
+    if name not in ('command', 'walker', 'arena', 'weights', 'observation_noise')) + WALKER_KWARGS
 
 
 def command(omega_v=WALK_COMMAND, **kwargs):

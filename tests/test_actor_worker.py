@@ -8,11 +8,11 @@ from unittest import mock
 
 import pytest
 import torch
-
-from agents import sac
-from agents.actor_worker import ActorWorker, Updates
-from agents.sac import SAC, Config
 from test_sac import ACT, MIRROR, OBS, batch
+
+from agents.learner import sac
+from agents.learner.actor_worker import ActorWorker, Updates
+from agents.learner.sac import SAC, Config
 
 
 def trained(config, target_in=None, updates=4):

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from agents import checkpoint, evaluate, policy
-from agents.experiments import gate, trials
-from agents.sac import Actor
+from agents import policy
+from agents.experiments import gate, trial_runner
+from agents.learner.sac import Actor
+from agents.records import checkpoint
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -26,7 +27,7 @@ def passing_rows(start='default'):
                      gait='walk' if w < 0.3 else 'run' if w > 0.8 else 'transient',
                      mean_speed=0.5 + 1.2 * w))
   rows += [dict(check='transition', start=start, profile=p, fell=0, final_gait=g)
-           for p, g in trials.TRANSITIONS.items()]
+           for p, g in trial_runner.TRANSITIONS.items()]
   rows += [dict(check='steps', start=start, commanded=g, step_height_mm=mm, fell=0, reached=1)
            for g, top in gate.STEP_MAX_MM.items() for mm in range(top + 1)]
   return rows
@@ -127,16 +128,16 @@ def test_a_failure_from_one_start_fails_that_start_only():
 
 
 def test_a_trial_succeeds_only_by_covering_its_distance_without_a_fall():
-  assert [trials.success(dict(reached=r, fell=f)) for r, f in ((1, 0), (1, 1), (0, 0), (0, 1))
+  assert [trial_runner.success(dict(reached=r, fell=f)) for r, f in ((1, 0), (1, 1), (0, 0), (0, 1))
           ] == [1, 0, 0, 0]
 
 
 def test_transition_trials_follow_the_suite_s_profiles():
-  assert [trials.ramps(p) for p in trials.TRANSITIONS] == [1, 1, 2]
-  assert [trials.last_ramp_start(p) for p in trials.TRANSITIONS] == [5.0, 5.0, 15.0]
-  assert [trials.transition_trial(p).time_limit for p in trials.TRANSITIONS] == [15.0, 15.0, 25.0]
-  assert trials.transition_trial('walk_run_walk', {'ramp_start': 2.0}).time_limit == 22.0
-  assert trials.TRANSITIONS == {'walk_to_run': 'run', 'run_to_walk': 'walk',
+  assert [trial_runner.ramps(p) for p in trial_runner.TRANSITIONS] == [1, 1, 2]
+  assert [trial_runner.last_ramp_start(p) for p in trial_runner.TRANSITIONS] == [5.0, 5.0, 15.0]
+  assert [trial_runner.transition_trial(p).time_limit for p in trial_runner.TRANSITIONS] == [15.0, 15.0, 25.0]
+  assert trial_runner.transition_trial('walk_run_walk', {'ramp_start': 2.0}).time_limit == 22.0
+  assert trial_runner.TRANSITIONS == {'walk_to_run': 'run', 'run_to_walk': 'walk',
                                 'walk_run_walk': 'walk'}  # the gait of the final command
 
 
@@ -174,18 +175,23 @@ def evaluate_binary(*args):
                         capture_output=True, text=True, timeout=300)
 
 
-def test_the_binary_exits_1_on_a_failing_policy_and_on_bad_input():
+def assert_one_line_error(result, message):
+  """A user's mistake: exit status 2 and one line on stderr that names it, no traceback."""
+  assert result.returncode == 2, result.stderr[-500:]
+  assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_the_binary_exits_1_on_a_failing_policy_and_2_on_bad_input():
   failing = evaluate_binary('--policy=zero', '--stages=steady')
   assert failing.returncode == 1
   assert '| walk | default | FAIL | fell' in failing.stdout and 'FAIL: 0 of 2' in failing.stdout
   for args, message in ((['--stages=steady'], 'one of --policy and --checkpoint'),
                         (['--policy=zero', '--stages=dance'], '--stages must name'),
                         (['--policy=missing.safetensors'], 'no policy file')):
-    bad = evaluate_binary(*args)
-    assert bad.returncode != 0 and message in bad.stderr, bad.stderr[-500:]
+    assert_one_line_error(evaluate_binary(*args), message)
 
 
-SEED_0_BEST = os.path.join(ROOT, 'agents', 'pretrained', 'seeds', 'seed_0', 'best.safetensors')
+SEED_0_BEST = os.path.join(ROOT, 'results', 'seeds', 'seed_0', 'best.safetensors')
 
 
 def write_checkpoint(path, learner, average=None, config=None):
@@ -210,18 +216,18 @@ def test_a_checkpoint_s_evaluated_actor_is_its_average_and_else_its_learner(tmp_
   plain = write_checkpoint(tmp_path / 'plain.pt', learner)
   for path, which, expected in ((both, 'evaluated', average), (both, 'learner', learner),
                                 (plain, 'evaluated', learner), (plain, 'learner', learner)):
-    actor, config, step = evaluate.checkpoint_actor(path, which)
+    actor, config, step = policy.checkpoint_actor(path, which)
     assert (config, step) == ({'hidden': 8}, 1234)
     for name, value in expected.state_dict().items():
       assert torch.equal(actor.state_dict()[name], value), (path, which, name)
   with pytest.raises(ValueError, match='must be one of'):
-    evaluate.checkpoint_actor(both, 'target')
+    policy.checkpoint_actor(both, 'target')
   checkpoint.save(str(tmp_path / 'other.pt'), {'step': 1, 'weights': {}})
   with pytest.raises(checkpoint.CheckpointError, match="does not hold a training run's actor"):
-    evaluate.checkpoint_actor(str(tmp_path / 'other.pt'), 'evaluated')
+    policy.checkpoint_actor(str(tmp_path / 'other.pt'), 'evaluated')
   wrong_size = write_checkpoint(tmp_path / 'wide.pt', Actor(14, 2, 16))
   with pytest.raises(checkpoint.CheckpointError, match="does not hold a training run's actor"):
-    evaluate.checkpoint_actor(wrong_size, 'learner')
+    policy.checkpoint_actor(wrong_size, 'learner')
 
 
 def test_the_binary_gates_the_actor_of_a_checkpoint_that_it_is_asked_for(tmp_path):
@@ -238,5 +244,4 @@ def test_the_binary_gates_the_actor_of_a_checkpoint_that_it_is_asked_for(tmp_pat
   for args, message in (([f'--checkpoint={path}', '--policy=zero'], 'one of --policy and'),
                         (['--policy=zero', '--actor=learner'], '--actor picks an actor'),
                         ([f'--checkpoint={tmp_path}/missing.pt'], 'no checkpoint at')):
-    bad = evaluate_binary(*args, '--stages=steady')
-    assert bad.returncode != 0 and message in bad.stderr, bad.stderr[-500:]
+    assert_one_line_error(evaluate_binary(*args, '--stages=steady'), message)

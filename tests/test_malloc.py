@@ -1,4 +1,4 @@
-"""agents.malloc: freed tensor memory is reused instead of page-faulted in again."""
+"""agents.learner.malloc: freed tensor memory is reused instead of page-faulted in again."""
 
 import os
 import platform
@@ -11,7 +11,7 @@ import pytest
 # setting applied and the page faults of the repeats.
 CHURN = '''
 import resource, sys, torch
-from agents import malloc
+from agents.learner import malloc
 applied = malloc.keep_freed_memory() if sys.argv[1] == 'keep' else None
 def churn():
   for n in (50_000, 120_000, 300_000, 80_000, 500_000):

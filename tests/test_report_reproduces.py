@@ -11,7 +11,7 @@ from agents import rollout
 from agents.experiments import report
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-REPORT = os.path.join(ROOT, 'agents', 'pretrained', 'report')
+REPORT = os.path.join(ROOT, 'results', 'report')
 POLICY = 'agents/pretrained/policy.safetensors'  # as the report names it, from the repository root
 COMMANDS = ('0', '0.5', '1', '1.5', '2', '2.5')  # ω_v of the rows rerun, as sweep.csv writes them
 
@@ -30,7 +30,7 @@ def test_the_installed_versions_are_those_of_the_shipped_report():
   line = report.software_line(report.software_versions())
   assert line in shipped_summary(), (
       f'installed: "{line}", not the shipped report\'s; install with -c constraints.txt, or '
-      'regenerate the report (README, Moving to newer versions)')
+      'regenerate the report (README, Set-up)')
 
 
 def test_the_cpu_line_names_the_model_and_torchs_vector_extension(tmp_path):

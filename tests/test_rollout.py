@@ -2,15 +2,19 @@
 
 import csv
 import os
+import subprocess
+import sys
 import types
 
 import numpy as np
 import pytest
 
-from agents import csvfile, policy, rollout
-from agents.experiments import trials
-from agents.sac import Actor
+from agents import policy, rollout
+from agents.experiments import trial_runner
+from agents.learner.sac import Actor
+from agents.records import csv_log
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = dict(omega_max=0.01, omega_step=0.01, distance=1.0, time_limit=1.5, trials=1,
             step_max_mm=1, duration=1.0, skip=0.2, workers=2)
 
@@ -118,7 +122,7 @@ def test_a_malformed_policy_file_fails_before_writing(tmp_path):
 def test_an_experiment_that_fails_midway_leaves_no_partial_output(tmp_path, monkeypatch):
   def broken(*args, **kwargs):
     raise RuntimeError('simulated crash')
-  monkeypatch.setattr(csvfile, 'write', broken)
+  monkeypatch.setattr(csv_log, 'write', broken)
   with pytest.raises(RuntimeError, match='simulated'):
     run('energy', tmp_path / 'out')
   assert os.listdir(tmp_path) == []
@@ -128,10 +132,10 @@ def test_trials_start_from_the_initial_state_the_policy_was_trained_with(tmp_pat
   path = str(tmp_path / 'p.safetensors')
   policy.save(path, Actor(14, 2, 100), {'initial_speed': 0.5, 'seed': 3, 'hip_spring': 'leg_to_leg'})
   loaded = policy.load(path)
-  assert trials.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
-  assert trials.environment_options(policy.load('zero')) == {}
-  trial = trials.Trial('command', {'omega_v': 0.0}, time_limit=0.02)
-  _, trace = trials.run_trial(trial, loaded)
+  assert trial_runner.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
+  assert trial_runner.environment_options(policy.load('zero')) == {}
+  trial = trial_runner.Trial('command', {'omega_v': 0.0}, time_limit=0.02)
+  _, trace = trial_runner.run_trial(trial, loaded)
   assert trace.x_dot[0] == pytest.approx(0.5)   # recorded at reset, before the first step
 
 
@@ -139,12 +143,34 @@ def test_ramps_are_found_in_the_recorded_command():
   omega_v = np.concatenate([np.zeros(5), np.linspace(0, 2.5, 6)[1:], np.full(4, 2.5),
                             np.linspace(2.5, 0, 4)[1:], np.zeros(3)])
   trace = types.SimpleNamespace(omega_v=omega_v)
-  assert list(trials.ramp_starts(trace)) == [4, 13]   # the last steps before each ramp
-  assert list(trials.ramp_starts(types.SimpleNamespace(omega_v=np.ones(10)))) == []
+  assert list(trial_runner.ramp_starts(trace)) == [4, 13]   # the last steps before each ramp
+  assert list(trial_runner.ramp_starts(types.SimpleNamespace(omega_v=np.ones(10)))) == []
 
 
 def test_transitions_of_a_policy_that_falls_before_its_ramps(tmp_path):
   rows = run('transition', tmp_path / 'random', 'random')   # falls within 1.5 s
-  assert [r['profile'] for r in rows] == list(trials.TRANSITIONS)
+  assert [r['profile'] for r in rows] == list(trial_runner.TRANSITIONS)
   assert all(r['fell'] and r['steps_to_converge'] == -1 for r in rows)
   assert_png(tmp_path / 'random' / 'transition.png')
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--experiment=sweep', '--policy=missing.safetensors'], 'no policy file'),
+    (['--experiment=sweep', '--policy=zero', '--workers=0'], '--workers must be >= 1'),
+])
+def test_the_binary_reports_a_mistake_in_one_line(tmp_path, args, message):
+  result = subprocess.run([sys.executable, '-m', 'agents.rollout', *args, f'--out={tmp_path}/o'],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+  assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-500:]
+  lines = result.stderr.strip().splitlines()
+  assert len(lines) == 1 and lines[0].startswith('agents.rollout: ') and message in lines[0]
+  assert not os.path.exists(f'{tmp_path}/o')
+
+
+def test_the_video_without_a_renderer_says_how_to_get_one(tmp_path):
+  env = {k: v for k, v in os.environ.items() if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+  result = subprocess.run([sys.executable, '-m', 'agents.rollout', '--experiment=video',
+                           '--policy=zero', '--duration=0.1', f'--out={tmp_path}/o'], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300,
+                          env={**env, 'MUJOCO_GL': 'disable'})
+  assert result.returncode == 2 and 'set MUJOCO_GL=egl' in result.stderr, result.stderr[-500:]

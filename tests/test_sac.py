@@ -8,12 +8,13 @@ import pytest
 import torch
 
 import biped_suite
-from agents.replay import Replay
-from agents import sac
-from agents.flat import Adam
-from agents.sac import SAC, Actor, Config
+from agents.learner import reference, sac
+from agents.learner.flat_adam import Adam
+from agents.learner.reference import f_sym, sample
+from agents.learner.replay import Replay
+from agents.learner.sac import SAC, Actor, Config
+
 from balance import Balance
-from sac_reference import f_sym, sample
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE
 MIRROR = (biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
@@ -35,37 +36,6 @@ def gradients(agent, obs, action, reward, next_obs, discount):
                          omega_s)
 
 
-def reference_losses(agent, obs, action, reward, next_obs, discount, seed):
-  """The SAC losses written with autograd on copies of the agent's networks."""
-  config = agent.config
-  actor = copy.deepcopy(agent.actor).requires_grad_(True)
-  critic = copy.deepcopy(agent.critic).requires_grad_(True)
-  frozen = copy.deepcopy(agent.critic)
-  torch.manual_seed(seed)
-  weight = agent.symmetry_loss_weight
-  rows = [obs, obs[:, MIRROR[0]]] if weight else [obs]
-  n, n_grad = len(obs), len(rows) * len(obs)
-  mean, log_std = actor.distribution(torch.cat(rows + [next_obs]))
-  u = mean + log_std.exp() * torch.randn_like(mean)
-  a = torch.tanh(u)
-  log_sech_squared = -2 * (u.abs() + torch.log1p(torch.exp(-2 * u.abs())) - math.log(2))
-  logp = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u) - log_sech_squared).sum(-1)
-  alpha = float(agent.alpha)
-  with torch.no_grad():
-    target = reward + config.gamma * discount * (
-        agent.critic_target(next_obs, a[n_grad:]).min(0).values - alpha * logp[n_grad:])
-  q = critic(obs, action)
-  critic_loss = sum(((q[i] - target)**2).mean() for i in range(2))
-  actor_loss = (alpha * logp[:n] - frozen(obs, a[:n]).min(0).values).mean()
-  if weight:
-    deterministic = torch.tanh(mean[:n_grad])
-    actor_loss = actor_loss + weight * ((deterministic[:n] - deterministic[n:, MIRROR[1]])**2
-                                        ).sum(-1).mean()
-  (critic_loss + actor_loss).backward()
-  grads = torch.cat([p.grad.reshape(-1) for p in [*actor.parameters(), *critic.parameters()]])
-  return critic_loss, actor_loss, q, logp[:n], grads
-
-
 @pytest.mark.parametrize('symmetry_loss_weight, clamped', [(0.0, False), (0.15, False),
                                                           (0.0, True), (0.15, True)])
 def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
@@ -79,7 +49,7 @@ def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
   data = batch()
   torch.manual_seed(1)
   critic_loss, actor_loss, q, log_prob = gradients(agent, *data)
-  expected = reference_losses(agent, *data, seed=1)
+  expected = reference.losses(agent, *data, seed=1)
   torch.testing.assert_close(critic_loss, expected[0].detach(), rtol=1e-5, atol=1e-5)
   torch.testing.assert_close(actor_loss, expected[1].detach(), rtol=1e-5, atol=1e-5)
   torch.testing.assert_close(q, expected[2].detach())
@@ -98,8 +68,8 @@ def test_adam_matches_torch_adam_per_section():
   for _ in range(5):
     grad = torch.randn(50)
     ours.step(grad)
-    for reference, part in zip(references, grad.split([20, 10, 20])):
-      reference.grad = part.clone()
+    for expected, part in zip(references, grad.split([20, 10, 20])):
+      expected.grad = part.clone()
     theirs.step()
   torch.testing.assert_close(params, torch.cat(references).detach())
   assert ours.steps == 5

@@ -1,4 +1,4 @@
-"""The committed seeds (`agents/pretrained/seeds/seed_N/`) are what the default command made.
+"""The committed seeds (`results/seeds/seed_N/`) are what the default command made.
 
 Each seed's files must be those of `python -m agents.train --workdir=DIR --seed=N` with no
 other flag: its config is the default recipe's, its `best.safetensors` is the first evaluated
@@ -13,12 +13,11 @@ import re
 
 import pytest
 
-from agents import options
-from agents.experiments import gate
-from agents.experiments import report
+from agents.experiments import gate, report
+from agents.training import options
 
-SEEDS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
-                     'pretrained', 'seeds')
+SEEDS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'results',
+                     'seeds')
 SEED_DIRS = sorted(name for name in os.listdir(SEEDS) if re.fullmatch(r'seed_\d+', name))
 MACHINE_PATH = re.compile(r'/(work|tmp|home|root)/')
 

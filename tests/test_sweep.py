@@ -11,7 +11,10 @@ import time
 
 import pytest
 import torch
-from agents import checkpoint, sweep, sweep_results, train
+
+from agents import train
+from agents.records import checkpoint
+from agents.sweeps import ray_sweep, summary
 
 pytest.importorskip('ray')
 
@@ -21,29 +24,29 @@ FAST = {'learning_starts': 100, 'checkpoint_every': 100, 'eval_every': 300,
 
 
 def test_the_shipped_tables_give_valid_training_flags():
-  ablations = sweep.trials('ablations', [0, 1], steps=1000)
+  ablations = ray_sweep.trials('ablations', [0, 1], steps=1000)
   assert list(ablations)[:2] == ['A-seed0', 'A-seed1'] and len(ablations) == 12
   assert ablations['B-seed1'] == {'curriculum': 'scaled', 'normalise': False, 'seed': 1,
                                   'total_steps': 1000}
   assert ablations['D-seed0']['fixed_omega_v_range'] == '1.5,2.5'
-  assert '--nonormalise' in sweep.command('/w', ablations['B-seed0'])
-  assert '--fixed_omega_v_range=0,2.5' in sweep.command('/w', ablations['C-seed0'])
-  for name in sweep.SWEEPS:
-    for trial_flags in sweep.trials(name, [0]).values():
+  assert '--nonormalise' in ray_sweep.command('/w', ablations['B-seed0'])
+  assert '--fixed_omega_v_range=0,2.5' in ray_sweep.command('/w', ablations['C-seed0'])
+  for name in ray_sweep.SWEEPS:
+    for trial_flags in ray_sweep.trials(name, [0]).values():
       for flag in trial_flags:
         assert flag in train.FLAGS, f'{name}: agents.train has no --{flag}'
   with pytest.raises(ValueError, match='unknown sweep'):
-    sweep.trials('nope', [0])
+    ray_sweep.trials('nope', [0])
   with pytest.raises(ValueError, match=r"may not set \['normalise'\]"):
-    sweep.trials('ablations', [0], extra={'normalise': True})
+    ray_sweep.trials('ablations', [0], extra={'normalise': True})
   with pytest.raises(ValueError, match=r"may not set \['seed'\]"):
-    sweep.trials('seeds', [0], extra={'seed': 3})
+    ray_sweep.trials('seeds', [0], extra={'seed': 3})
   with pytest.raises(ValueError, match='no seeds'):
-    sweep.trials('seeds', [])
+    ray_sweep.trials('seeds', [])
 
 
 def tiny_sweep(monkeypatch, conditions):
-  monkeypatch.setitem(sweep.SWEEPS, 'tiny', {'base': dict(FAST), 'conditions': conditions})
+  monkeypatch.setitem(ray_sweep.SWEEPS, 'tiny', {'base': dict(FAST), 'conditions': conditions})
 
 
 def training_processes(workdir):
@@ -61,7 +64,7 @@ def training_processes(workdir):
 
 def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypatch):
   tiny_sweep(monkeypatch, {'plain': {}, 'B': {'normalise': False}})
-  results = sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0)
+  results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0)
   assert sorted(results) == ['B-seed0', 'plain-seed0']
   assert all(r['steps'] == 400 and len(r['distances']) == 3 for r in results.values())
   summary = (tmp_path / 'summary.md').read_text()
@@ -70,19 +73,19 @@ def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypa
   config = json.loads((tmp_path / 'B-seed0' / 'config.json').read_text())
   assert config['normalise'] is False and config['total_steps'] == 400
   stamp = os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt')
-  assert sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0) == results
+  assert ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0) == results
   assert os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt') == stamp
   with pytest.raises(ValueError, match='other settings'):
-    sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=500)
+    ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=500)
 
 
 def test_a_failing_trial_is_marked_and_the_others_run_to_their_end(tmp_path, monkeypatch):
   tiny_sweep(monkeypatch, {'good': {}, 'bad': {'hip_spring': 'nonsense'}})
-  with pytest.raises(sweep.SweepFailed, match='1 of 2 trials failed: bad-seed0'):
-    sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=300, retries=1, poll=1.0)
-  assert json.loads((tmp_path / 'good-seed0' / sweep.RESULT).read_text())['steps'] == 300
+  with pytest.raises(ray_sweep.SweepFailed, match='1 of 2 trials failed: bad-seed0'):
+    ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=300, retries=1, poll=1.0)
+  assert json.loads((tmp_path / 'good-seed0' / ray_sweep.RESULT).read_text())['steps'] == 300
   assert 'agents.train exited with' in json.loads(
-      (tmp_path / 'bad-seed0' / sweep.FAILED).read_text())['error']
+      (tmp_path / 'bad-seed0' / ray_sweep.FAILED).read_text())['error']
   summary = (tmp_path / 'summary.md').read_text()
   assert '| good | 0 | 300 |' in summary and summary.count('| failed |') == 1
 
@@ -104,7 +107,7 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one(tmp_path, mo
   watcher = threading.Thread(target=kill_midway)
   watcher.start()
   try:
-    results = sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1500, poll=1.0)
+    results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1500, poll=1.0)
   finally:
     watcher.join()
   assert killed, 'the trial was never killed'
@@ -128,7 +131,7 @@ def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
   first, second = out / 'recipe-seed0', out / 'recipe-seed1'
   try:
     deadline = time.time() + 300
-    while not ((first / sweep.RESULT).exists() and (second / 'checkpoint.pt').exists()):
+    while not ((first / ray_sweep.RESULT).exists() and (second / 'checkpoint.pt').exists()):
       assert time.time() < deadline and driver.poll() is None, 'the sweep did not get going'
       time.sleep(0.1)
     os.kill(driver.pid, signal.SIGKILL)
@@ -136,14 +139,14 @@ def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
   finally:
     if driver.poll() is None:
       os.killpg(driver.pid, signal.SIGKILL)
-  finished = (first / sweep.RESULT).read_text()
+  finished = (first / ray_sweep.RESULT).read_text()
   time.sleep(3)  # whatever the dead driver left running has stopped
   assert not training_processes(str(second))
   subprocess.run(args, cwd=ROOT, check=True, capture_output=True, timeout=600)
-  assert (first / sweep.RESULT).read_text() == finished          # kept, not rerun
-  assert json.loads((second / sweep.RESULT).read_text())['steps'] == 1200
+  assert (first / ray_sweep.RESULT).read_text() == finished          # kept, not rerun
+  assert json.loads((second / ray_sweep.RESULT).read_text())['steps'] == 1200
   assert 'resumed at step' in (second / 'train.log').read_text()
-  assert sweep_results.SUMMARY in os.listdir(out)
+  assert summary.SUMMARY in os.listdir(out)
 
 
 def test_summarise_lists_every_trial_before_any_runs_and_bad_flags_fail(tmp_path):

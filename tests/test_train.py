@@ -19,14 +19,17 @@ import torch
 from absl import flags
 
 import biped_suite
-from biped_suite import curriculum, rewards
-from agents import checkpoint, evaluate, options, policy, sac, train
-from agents.actor_worker import Updates
+from agents import policy
 from agents.experiments import gate
-from agents.collector import ActorCopy, Collector, CollectorProcess, unpack
-from agents.replay import Replay
-from agents.sac import SAC, Actor, Config
-from sac_reference import f_sym, sample
+from agents.learner import sac
+from agents.learner.actor_worker import Updates
+from agents.learner.reference import f_sym, sample
+from agents.learner.replay import Replay
+from agents.learner.sac import SAC, Actor, Config
+from agents.records import checkpoint
+from agents.training import loop, options
+from agents.training.collector import ActorCopy, Collector, CollectorProcess, unpack
+from biped_suite import curriculum, rewards
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The paper's options (what these tests were written for) at a small scale.
@@ -39,7 +42,7 @@ def paper_options(**overrides):
 
 
 def run_in_process(workdir, **overrides):
-  return train.train(options.RunOptions(workdir=str(workdir), **{**FAST, **overrides}))
+  return loop.train(options.RunOptions(workdir=str(workdir), **{**FAST, **overrides}))
 
 
 @pytest.mark.parametrize('overrides', [
@@ -56,7 +59,7 @@ def test_the_binary_runs_with_each_flag_combination(tmp_path, overrides):
   run_in_process(tmp_path, total_steps=300, **overrides)
   with open(tmp_path / 'log.csv') as f:
     header, *rows = f.read().splitlines()
-  assert header.split(',') == list(train.LOG_FIELDS)
+  assert header.split(',') == list(loop.LOG_FIELDS)
   assert rows and checkpoint.load(str(tmp_path / 'checkpoint.pt'))['step'] == 300
   phases = {row.split(',')[1] for row in rows}
   if overrides.get('curriculum') == 'scaled' and not overrides.get('without_lp1'):
@@ -78,7 +81,7 @@ def evaluations(workdir):
   """eval.csv's rows, one per evaluation (its first command's)."""
   with open(workdir / 'eval.csv') as f:
     rows = list(csv.DictReader(f))
-  assert [float(r['omega_v']) for r in rows] == list(train.EVAL_COMMANDS) * (len(rows) // 3)
+  assert [float(r['omega_v']) for r in rows] == list(loop.EVAL_COMMANDS) * (len(rows) // 3)
   return rows[::3]
 
 
@@ -88,7 +91,7 @@ def test_the_gate_runs_at_evaluations_and_an_untrained_actor_fails_it(tmp_path):
   assert len(rows) >= 2
   assert all(r['gate'].startswith('fail: walk (') for r in rows), rows[0]['gate']
   assert all(r['time_to_gate_steps'] == '' for r in rows)
-  assert not (tmp_path / train.BEST).exists()
+  assert not (tmp_path / loop.BEST).exists()
   assert not [name for name in os.listdir(tmp_path) if name.startswith('.gate-')]
 
 
@@ -111,7 +114,7 @@ def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path
   assert (first['gate'], first['time_to_gate_steps']) == ('fail: walk (default)', '')
   assert (second['gate'], second['time_to_gate_steps']) == ('pass', second['step'])
   assert all((r['gate'], r['time_to_gate_steps']) == ('', second['step']) for r in later)
-  best = policy.load(str(tmp_path / train.BEST))
+  best = policy.load(str(tmp_path / loop.BEST))
   assert best.meta['time_to_gate']['steps'] == int(second['step'])
   assert best.meta['time_to_gate']['wall_s'] == int(second['time_to_gate_s'])
   assert '| walk | default | pass | synthetic |' in best.meta['gate']
@@ -168,7 +171,7 @@ def test_an_averaged_actor_is_evaluated_saved_and_read_back_and_learning_is_unch
   assert not all(torch.equal(state['actor'][n], v) for n, v in state['actor_average'].items())
   assert agent.evaluated_actor is agent.actor_average
   for which, expected in (('evaluated', agent.actor_average), ('learner', agent.actor)):
-    read, _, step = evaluate.checkpoint_actor(str(averaged / 'checkpoint.pt'), which)
+    read, _, step = policy.checkpoint_actor(str(averaged / 'checkpoint.pt'), which)
     assert step == 300  # the gate's command reads the trainer's names for both actors
     for name, value in expected.state_dict().items():
       assert torch.equal(read.state_dict()[name], value), (which, name)
@@ -382,8 +385,8 @@ def test_command_switches_start_in_the_phase_named(tmp_path):
   phases = json.loads((tmp_path / 'config.json').read_text())['phases']
   assert [p['command_switch_probability'] for p in phases] == [0.0, 0.5, 0.5]
   args = paper_options(command_switch_probability=0.25, without_lp1=True)
-  assert [p.command_switch_probability for p in train.build_curriculum(args).phases] == [0.25] * 2
-  assert all(p.command_switch_probability == 0 for p in train.build_curriculum(
+  assert [p.command_switch_probability for p in loop.build_curriculum(args).phases] == [0.25] * 2
+  assert all(p.command_switch_probability == 0 for p in loop.build_curriculum(
       paper_options(command_switch_from='LP3')).phases)  # no share: no switches anywhere
   with pytest.raises(ValueError, match='command_switch_from must be one of'):
     paper_options(command_switch_probability=0.5, command_switch_from='LP4')
@@ -399,9 +402,9 @@ def test_lp3_low_command_probability_sets_lp3_alone(tmp_path):
   assert config['lp3_low_command_probability'] == 0.2
   assert [p['low_command_probability'] for p in config['phases']] == [0.5, 0.5, 0.2]
   args = paper_options(lp3_low_command_probability=0.0)  # given at 0, it is still LP3's
-  assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0, 0, 0]
+  assert [p.low_command_probability for p in loop.build_curriculum(args).phases] == [0, 0, 0]
   args = paper_options(low_command_probability=0.4, without_lp2=True)
-  assert [p.low_command_probability for p in train.build_curriculum(args).phases] == [0.4] * 2
+  assert [p.low_command_probability for p in loop.build_curriculum(args).phases] == [0.4] * 2
   for bad in (-0.1, 1.5):
     with pytest.raises(ValueError, match=r'low command probability must be in \[0, 1\]'):
       run_in_process(tmp_path / 'x', total_steps=100, lp3_low_command_probability=bad)
@@ -425,7 +428,7 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
   for schedule in ('paper', 'scaled'):  # the ends replace either schedule
     args = paper_options(total_steps=3_000_000, curriculum=schedule,
                               phase_ends=(150_000, 600_000))
-    assert [p.end_step for p in train.build_curriculum(args).phases] == [
+    assert [p.end_step for p in loop.build_curriculum(args).phases] == [
         150_000, 600_000, 3_000_000]
   for bad, message in ((['100', '400'], 'increasing'), (['50.5', '100'], 'whole steps'),
                        (['200', '100'], 'phase_ends is two numbers')):
@@ -436,9 +439,9 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
 
 def test_lp3_initial_speed_range_sets_lp3_alone(tmp_path):
   args = paper_options(initial_speed_range=(0.0, 0.5), lp3_initial_speed_range=(0.0, 2.5))
-  assert [p.initial_speed_range for p in train.build_curriculum(args).phases] == [
+  assert [p.initial_speed_range for p in loop.build_curriculum(args).phases] == [
       None, None, (0.0, 2.5)]
-  assert train.task_kwargs(args)['initial_speed_range'] == (0.0, 0.5)  # LP1 and LP2's start
+  assert loop.task_kwargs(args)['initial_speed_range'] == (0.0, 0.5)  # LP1 and LP2's start
   with pytest.raises(ValueError, match='finite'):
     run_in_process(tmp_path / 'x', total_steps=300, lp3_initial_speed_range=['0', 'inf'])
   assert not (tmp_path / 'x').exists()
@@ -470,8 +473,8 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
               mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                       biped_suite.observation.MIRROR_ACTION_PERMUTATION))
   replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
-  collector = Collector(train.task_kwargs(args), 0, 100, symmetry_reward=symmetry == 'reward')
-  schedule = train.build_curriculum(args)
+  collector = Collector(loop.task_kwargs(args), 0, 100, symmetry_reward=symmetry == 'reward')
+  schedule = loop.build_curriculum(args)
   updates = Updates(agent)
 
   def set_phase(phase):
@@ -722,7 +725,7 @@ def test_flags_set_in_code_override_the_recipe():
 ])
 def test_warm_up_before_learning(step, replay_size, restored, init_from, expected):
   args = options.RunOptions(learning_starts=100, init_from=init_from)
-  assert train.warm_up(args, step, replay_size, restored) == expected
+  assert loop.warm_up(args, step, replay_size, restored) == expected
 
 
 @pytest.mark.parametrize('step, last, final, expected', [
@@ -732,14 +735,14 @@ def test_warm_up_before_learning(step, replay_size, restored, init_from, expecte
     (249, 249, True, False),    # the run's end, just made
 ])
 def test_due_every_so_many_steps_and_at_the_end(step, last, final, expected):
-  assert train.due(step, last, 100, final) == expected
+  assert loop.due(step, last, 100, final) == expected
 
 
 def test_a_run_whose_second_processes_fail_to_start_closes_its_files(tmp_path, monkeypatch):
   closed = []
-  close = train.RunFiles.close
-  monkeypatch.setattr(train.RunFiles, 'close', lambda files: closed.append(1) or close(files))
-  monkeypatch.setattr(train, 'Stepper', mock.Mock(side_effect=RuntimeError('no worker')))
+  close = loop.RunFiles.close
+  monkeypatch.setattr(loop.RunFiles, 'close', lambda files: closed.append(1) or close(files))
+  monkeypatch.setattr(loop, 'Stepper', mock.Mock(side_effect=RuntimeError('no worker')))
   with pytest.raises(RuntimeError, match='no worker'):
-    train.train(options.RunOptions(workdir=str(tmp_path), **FAST))
+    loop.train(options.RunOptions(workdir=str(tmp_path), **FAST))
   assert closed == [1]

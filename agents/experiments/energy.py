@@ -2,9 +2,9 @@
 
 import os
 
-from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import Trial, measure, run_trials
+from agents.experiments.trial_runner import Trial, measure, run_trials
+from agents.records import csv_log
 from biped_suite import gait, suite
 
 WALK, RUN = suite.WALK_COMMAND, suite.RUN_COMMAND
@@ -23,7 +23,7 @@ def run(policy_path, out, config):
   for ax, (row, trace) in zip(axes, results):
     window = trace.time >= max(trace.time[-1] - 2.0, trace.time[0])
     labels = gait.phases(trace.contacts)
-    csvfile.write(os.path.join(out, f'energy_{row["command"]}.csv'), [
+    csv_log.write(os.path.join(out, f'energy_{row["command"]}.csv'), [
         dict(time=float(t), **{n: float(e) for n, e in zip(plots.ENERGY_NAMES, es)},
              x_dot=float(v), phase=p)
         for t, es, v, p in zip(trace.time, trace.energies, trace.x_dot, labels)])

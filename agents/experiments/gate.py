@@ -1,7 +1,7 @@
 """The gate: does one policy do what the paper claims? Pass/fail per criterion, with reasons.
 
-`python -m agents.evaluate --policy=PATH` runs it. The criteria are fixed here, before any run is judged
-(README, *The gate*):
+`python -m agents.evaluate --policy=PATH` runs it. The criteria are fixed here, before any run is
+judged (README, *Evaluating a policy: the gate*):
 
 - walk: ω_v = 0 for 30 m, no fall, class walk (periodic DS, no flight), 0.4–0.8 m/s;
 - run: ω_v = 2.5 for 30 m, no fall, class run (periodic flight, no DS), at least 1.8 m/s;
@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from agents import policy as policy_lib
-from agents.experiments import trials as trials_lib
+from agents.experiments import trial_runner
 from biped_suite import suite, tasks
 
 DISTANCE = 30.0                                # [m] of every trial but the transitions
@@ -56,7 +56,7 @@ class Check:
 
 def starts(policy):
   """{start name: task kwargs}: the default start, and the policy's own if it differs."""
-  options = trials_lib.environment_options(policy)
+  options = trial_runner.environment_options(policy)
   trained = {k: options[k] for k in DEFAULT_START if k in options}
   result = {'default': dict(DEFAULT_START)}
   if {**DEFAULT_START, **trained} != DEFAULT_START:
@@ -70,18 +70,18 @@ def trials(start_kwargs, stages=STAGES):
   for stage in stages:
     for start, kwargs in start_kwargs.items():
       def constant(check, omega_v):
-        return trials_lib.Trial('command', dict(omega_v=omega_v, **kwargs), distance=DISTANCE,
+        return trial_runner.Trial('command', dict(omega_v=omega_v, **kwargs), distance=DISTANCE,
                                 time_limit=TIME_LIMIT,
                                 label=dict(check=check, start=start, omega_v=omega_v))
       if stage == 'steady':
         result += [constant(name, COMMANDS[name]) for name in ('walk', 'run')]
       elif stage == 'transition':
-        result += [trials_lib.transition_trial(p, kwargs, dict(check='transition', start=start))
-                   for p in trials_lib.TRANSITIONS]
+        result += [trial_runner.transition_trial(p, kwargs, dict(check='transition', start=start))
+                   for p in trial_runner.TRANSITIONS]
       elif stage == 'sweep':
         result += [constant('sweep', float(w)) for w in SWEEP_COMMANDS]
       elif stage == 'steps':
-        result += [trials_lib.Trial(
+        result += [trial_runner.Trial(
             'stepped_terrain', dict(step_height=mm / 1000, command=COMMANDS[g], **kwargs),
             distance=DISTANCE, time_limit=TIME_LIMIT,
             label=dict(check='steps', start=start, commanded=g, step_height_mm=mm))
@@ -95,10 +95,10 @@ def outcome(row, trace):
   """A trial's row with what its check reads: reached and fell; and the gait class and mean
   speed (walk, run, sweep), or the final gait class (transition)."""
   if row['check'] == 'transition':
-    return dict(row, final_gait=trials_lib.final_gait(trace)[0])
+    return dict(row, final_gait=trial_runner.final_gait(trace)[0])
   if row['check'] == 'steps':
     return row
-  return trials_lib.measure(row, trace, SKIP)
+  return trial_runner.measure(row, trace, SKIP)
 
 
 def _select(rows, check, start, expected, **match):
@@ -134,7 +134,7 @@ def _steady(rows, name, start):
 def _sweep(rows, start):
   rows = sorted(_select(rows, 'sweep', start, len(SWEEP_COMMANDS)), key=lambda r: r['omega_v'])
   problems = []
-  failed = [r['omega_v'] for r in rows if not trials_lib.success(r)]
+  failed = [r['omega_v'] for r in rows if not trial_runner.success(r)]
   if failed:
     problems.append(f'{len(failed)} of {len(rows)} short of {DISTANCE:g} m or fell '
                     f'(ω_v = {", ".join(f"{w:g}" for w in failed[:5])}'
@@ -161,20 +161,20 @@ def _sweep(rows, start):
 
 def _transitions(rows, start):
   problems = []
-  for r in _select(rows, 'transition', start, len(trials_lib.TRANSITIONS)):
-    want = trials_lib.TRANSITIONS[r['profile']]
+  for r in _select(rows, 'transition', start, len(trial_runner.TRANSITIONS)):
+    want = trial_runner.TRANSITIONS[r['profile']]
     if r['fell']:
       problems.append(f'{r["profile"]}: fell')
     elif r['final_gait'] != want:
       problems.append(f'{r["profile"]}: ends in {r["final_gait"]}, not {want}')
   return Check('transition', start, not problems,
-               '; '.join(problems) or f'{len(trials_lib.TRANSITIONS)} profiles, commanded gaits')
+               '; '.join(problems) or f'{len(trial_runner.TRANSITIONS)} profiles, commanded gaits')
 
 
 def _steps(rows, start, name):
   rows = sorted(_select(rows, 'steps', start, STEP_MAX_MM[name] + 1, commanded=name),
                 key=lambda r: r['step_height_mm'])
-  failed = [r['step_height_mm'] for r in rows if not trials_lib.success(r)]
+  failed = [r['step_height_mm'] for r in rows if not trial_runner.success(r)]
   detail = (f'fails at {", ".join(map(str, failed))} mm' if failed
             else f'0–{STEP_MAX_MM[name]} mm crossed')
   return Check(f'steps {name}', start, not failed, detail)
@@ -201,7 +201,7 @@ def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
   the stages after the first that fails are not run (and the gate fails)."""
   if not stages:
     raise ValueError(f'no gate stages; valid: {STAGES}')
-  with trials_lib.TrialRunner(policy_path, workers) as runner:
+  with trial_runner.TrialRunner(policy_path, workers) as runner:
     start_kwargs = starts(runner.policy)
     rows = []
     for group in ([[s] for s in stages] if stop_early else [list(stages)]):
@@ -214,7 +214,7 @@ def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
 
 
 def evaluate_actor(actor, config, workers=2, stages=STAGES, stop_early=False, folder=None):
-  """`evaluate` on an `agents.sac.Actor` in memory with the sidecar `config` of its run,
+  """`evaluate` on an `agents.learner.sac.Actor` in memory with the sidecar `config` of its run,
   through a policy file in a temporary folder (made in `folder` if given). torch's random state
   is kept apart (loading the policy file builds networks, which draws from it), so that gating
   an actor during training changes no training number."""

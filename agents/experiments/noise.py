@@ -4,9 +4,9 @@ import os
 
 import numpy as np
 
-from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import Trial, run_trials, success
+from agents.experiments.trial_runner import Trial, run_trials, success
+from agents.records import csv_log
 from biped_suite import noise, suite
 
 NOISE_GOAL = {'walk': 10.0, 'run': 20.0}  # metres after the noise starts (§3.1)
@@ -26,7 +26,7 @@ def run(policy_path, out, config):
                             seed=seed, label={'gait': g, 'observation': group, 'seed': seed}))
   per_trial = [dict(row, success=success(row))
                for row, _ in run_trials(trials, policy_path, workers, 'noise')]
-  csvfile.write(os.path.join(out, 'noise_trials.csv'), per_trial)
+  csv_log.write(os.path.join(out, 'noise_trials.csv'), per_trial)
   rows = []
   for g in ('walk', 'run'):
     for group in noise.GROUPS:
@@ -34,7 +34,7 @@ def run(policy_path, out, config):
       rows.append(dict(gait=g, observation=group, sigma=noise.SIGMA[g][group],
                        trials=len(cases), successes=sum(r['success'] for r in cases),
                        rate=float(np.mean([r['success'] for r in cases]))))
-  csvfile.write(os.path.join(out, 'noise.csv'), rows)
+  csv_log.write(os.path.join(out, 'noise.csv'), rows)
   plt = plots.pyplot()
   fig, ax = plt.subplots(figsize=(8, 3.5))
   names = list(noise.GROUPS)

@@ -2,9 +2,9 @@
 
 import os
 
-from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import Trial, run_trials, success
+from agents.experiments.trial_runner import Trial, run_trials, success
+from agents.records import csv_log
 from biped_suite import suite
 
 WALK, RUN = suite.WALK_COMMAND, suite.RUN_COMMAND
@@ -20,7 +20,7 @@ def run(policy_path, out, config):
             for g, w in (('walk', WALK), ('run', RUN)) for mm in range(step_max_mm + 1)]
   rows = [dict(row, success=success(row))
           for row, _ in run_trials(trials, policy_path, workers, 'steps')]
-  csvfile.write(os.path.join(out, 'steps.csv'), rows)
+  csv_log.write(os.path.join(out, 'steps.csv'), rows)
   best = {}
   for g in ('walk', 'run'):
     ok = [r['success'] for r in rows if r['gait'] == g]
@@ -39,6 +39,6 @@ def run(policy_path, out, config):
   fig.savefig(os.path.join(out, 'steps.png'), dpi=120, bbox_inches='tight')
   plt.close('all')
   summary = [dict(gait=g, largest_step_mm=best[g]) for g in ('walk', 'run')]
-  csvfile.write(os.path.join(out, 'steps_summary.csv'), summary)
+  csv_log.write(os.path.join(out, 'steps_summary.csv'), summary)
   plots.print_table(summary, ['gait', 'largest_step_mm'])
   return summary

@@ -4,10 +4,10 @@ import os
 
 import numpy as np
 
-from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import (TRANSITIONS, final_gait, ramp_starts, ramps,
-                                       run_trials, transition_trial)
+from agents.experiments.trial_runner import (TRANSITIONS, final_gait, ramp_starts, ramps,
+                                             run_trials, transition_trial)
+from agents.records import csv_log
 from biped_suite import gait
 
 
@@ -29,7 +29,7 @@ def run(policy_path, out, config):
     starts = np.append(ramp_starts(trace), [len(trace)] * n_ramps)[:n_ramps]
     start = int(starts[-1])
     converge = gait.steps_to_converge(trace.contacts, start, TRANSITIONS[profile])
-    csvfile.write(os.path.join(out, f'transition_{profile}.csv'), [
+    csv_log.write(os.path.join(out, f'transition_{profile}.csv'), [
         dict(time=float(t), omega_v=float(w), x_dot=float(v), theta=float(th), phase=p,
              thigh_r_x=float(c[0, 0]), thigh_r_z=float(c[0, 1]),
              **{n: float(e) for n, e in zip(plots.ENERGY_NAMES, es)})
@@ -62,7 +62,7 @@ def run(policy_path, out, config):
   theta_fig.savefig(os.path.join(out, 'theta.png'), dpi=120, bbox_inches='tight')
   cycle_fig.savefig(os.path.join(out, 'limit_cycles.png'), dpi=120, bbox_inches='tight')
   plt.close('all')
-  csvfile.write(os.path.join(out, 'transition_summary.csv'), rows)
+  csv_log.write(os.path.join(out, 'transition_summary.csv'), rows)
   plots.print_table(rows, ['profile', 'distance', 'fell', 'steps_to_converge', 'final_gait',
                      'final_speed'])
   return rows

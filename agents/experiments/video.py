@@ -4,7 +4,7 @@ import os
 
 from agents import policy as policy_lib
 from agents.experiments import plots
-from agents.experiments.trials import TRANSITIONS, environment_options
+from agents.experiments.trial_runner import TRANSITIONS, ExperimentError, environment_options
 from biped_suite import flatten, suite
 
 WALK, RUN = suite.WALK_COMMAND, suite.RUN_COMMAND
@@ -25,6 +25,11 @@ def run(policy_path, out, config, fps=25, size=(240, 320)):
   every = max(1, round(1 / (fps * env.control_timestep())))
   frames = []
   time_step, steps = env.reset(), 0
+  try:
+    env.physics.render(8, 8, camera_id='passive_biped/side')
+  except RuntimeError as e:  # dm_control's, with no usable OpenGL backend
+    raise ExperimentError(
+        f'the video renders offscreen: set MUJOCO_GL=egl (or osmesa) ({e})') from e
   while not time_step.last():
     if steps % every == 0:
       frames.append(env.physics.render(*size, camera_id='passive_biped/side'))

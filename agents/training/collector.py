@@ -21,8 +21,9 @@ import numpy as np
 import torch
 
 import biped_suite
-from agents import checkpoint, malloc
-from agents.sac import LOG_STD_MAX, LOG_STD_MIN, Actor, f_sym_of
+from agents.learner import malloc
+from agents.learner.sac import LOG_STD_MAX, LOG_STD_MIN, Actor, f_sym_of
+from agents.records import checkpoint
 from biped_suite import observation, rewards, suite
 
 OBS, ACT = biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE

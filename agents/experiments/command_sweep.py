@@ -4,9 +4,9 @@ import os
 
 import numpy as np
 
-from agents import csvfile
 from agents.experiments import plots
-from agents.experiments.trials import ExperimentError, Trial, measure, run_trials
+from agents.experiments.trial_runner import ExperimentError, Trial, measure, run_trials
+from agents.records import csv_log
 
 
 def commands(omega_min, omega_max, omega_step):
@@ -29,7 +29,7 @@ def run(policy_path, out, config):
             for w in omegas]
   rows = [measure(row, trace, skip)
           for row, trace in run_trials(trials, policy_path, workers, 'sweep')]
-  csvfile.write(os.path.join(out, 'sweep.csv'), rows)
+  csv_log.write(os.path.join(out, 'sweep.csv'), rows)
   plt = plots.pyplot()
   w = np.array([r['omega_v'] for r in rows])
   fig, ax = plt.subplots(figsize=(7, 4))

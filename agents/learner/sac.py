@@ -10,10 +10,10 @@ Speed: at these sizes PyTorch's per-operation overhead (autograd, optimiser book
 twice the arithmetic. So the update's functions write the backward pass out by hand (it is a
 few matrix products per layer), and the learner keeps every parameter and gradient in one flat
 tensor and runs Adam (torch's fused kernel) and the Polyak average on it in a few calls
-(`agents.flat`).
+(`agents.learner.flat_adam`).
 `tests/test_sac.py` checks each gradient against autograd on the same batch and noise. An
 update has three parts: the TD target, the critics' gradients from it, and the actor's;
-`agents.actor_worker.Updates` runs the first and last in a second process while the caller
+`agents.learner.actor_worker.Updates` runs the first and last in a second process while the caller
 steps the environment and readies the next batch.
 """
 
@@ -24,8 +24,7 @@ import math
 import torch
 from torch import nn
 
-from agents.flat import Adam, FlatParameters
-from biped_suite import checks
+from agents.learner.flat_adam import Adam, FlatParameters
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 HALF_LOG_TWO_PI = 0.5 * math.log(2 * math.pi)
@@ -197,7 +196,8 @@ class SAC:
     # al. 2018), which neither learning nor acting uses. A copy, so no random draw changes.
     self.actor_average = None
     if config.actor_average_rate:
-      checks.probability('actor_average_rate', config.actor_average_rate)
+      if not 0 < config.actor_average_rate <= 1:
+        raise ValueError(f'actor_average_rate must be in [0, 1], got {config.actor_average_rate!r}')
       self.actor_average = copy.deepcopy(self.actor)
       self.average_params = FlatParameters(self.actor_average)
 
@@ -218,7 +218,7 @@ class SAC:
   @torch.no_grad()
   def update(self, obs, action, reward, next_obs, discount):
     """One SAC update (Haarnoja et al., 2018, Alg. 1) on a batch: both losses' gradients at the
-    same θ, then `step`. Returns its metrics. `agents.actor_worker.Updates` runs the same
+    same θ, then `step`. Returns its metrics. `agents.learner.actor_worker.Updates` runs the same
     functions, split over two processes."""
     omega_s = self.symmetry_loss_weight
     noise, next_noise = draw_noise(self, len(obs), omega_s)
@@ -269,7 +269,8 @@ class SAC:
 
 
 # The update's parts, as functions of the learner `agent` (a `SAC`). `SAC.update` runs them in
-# one process; `agents.actor_worker.Updates` runs the TD target and the actor's part in another.
+# one process; `agents.learner.actor_worker.Updates` runs the TD target and the actor's part in
+# another.
 
 
 def draw_noise(agent, batch, omega_s):

@@ -10,8 +10,9 @@ import os
 
 import numpy as np
 
-from agents import checkpoint, learning_curve
-from agents.atomic import write_atomically
+from agents import learning_curve
+from agents.records import checkpoint
+from agents.records.atomic import write_atomically
 
 SUMMARY = 'summary.md'
 FIGURE = 'fig13.png'

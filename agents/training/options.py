@@ -9,8 +9,8 @@ project's recipe, what a bare `python -m agents.train` runs; `PAPER` is the over
 import dataclasses
 from typing import Optional
 
-from agents.sac import Config
-from biped_suite import checks, tasks
+from agents.learner.sac import Config
+from biped_suite import checks, suite, tasks
 from biped_suite.commands import RAMP_DURATION, SWITCH_WINDOW
 
 # What a field is for (its `group` metadata):
@@ -19,14 +19,9 @@ SPEED = 'speed'    # how the run is computed, not what: recorded, may change on 
 RUN = 'run'        # where and how often it writes: not recorded
 
 
-def option(default, help, *, group=RESULT, task=False,  # pylint: disable=redefined-builtin
-           choices=None):
-  """A `RunOptions` field: its default, a one-line `help` with units, and metadata.
-
-  `task`: the option is a task option of every environment of the run (the body, the start
-  and the reward), which experiments read back from a policy's sidecar.
-  """
-  return dataclasses.field(default=default, metadata=dict(help=help, group=group, task=task,
+def option(default, help, *, group=RESULT, choices=None):  # pylint: disable=redefined-builtin
+  """A `RunOptions` field: its default, a one-line `help` with units, and metadata."""
+  return dataclasses.field(default=default, metadata=dict(help=help, group=group,
                                                           choices=choices))
 
 
@@ -62,7 +57,7 @@ class RunOptions:
       1e-4, "Polyak rate of an average of the actor's weights that the "
       'evaluations, the gate and the policy files use in place of the actor; learning and '
       'acting are unchanged (0: the actor itself).')
-  normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).', task=True)
+  normalise: bool = option(True, 'Scale the reward by 1/(1+ω_v) (False: Fig. 13B).')
   fixed_omega_v_range: tuple = option((), 'low,high: ω_v range of LP1 and LP2 (Fig. 13C, D).')
   omega_v_range: tuple = option((), 'low,high: ω_v range of every phase (default: Table 2).')
   lp3_omega_v_range: tuple = option(
@@ -85,13 +80,11 @@ class RunOptions:
       'one for --learning_starts steps.')
   without_lp1: bool = option(False, 'Drop LP1 (Fig. 13F).')
   without_lp2: bool = option(False, 'Drop LP2 (Fig. 13E).')
-  forward_threshold: float = option(0.3, 'f_forward = −C1 when ẋ is below this [m/s].',
-                                    task=True)
+  forward_threshold: float = option(0.3, 'f_forward = −C1 when ẋ is below this [m/s].')
   fall_penalty: float = option(
       50.0, 'f_fall = −this [reward units] on the step that falls, inside the bracket of Eq. 2 '
-      '(0: a fall costs only the reward it forgoes).', task=True)
-  initial_speed: float = option(tasks.INITIAL_SPEED, 'Forward hip speed at reset [m/s].',
-                                task=True)
+      '(0: a fall costs only the reward it forgoes).')
+  initial_speed: float = option(tasks.INITIAL_SPEED, 'Forward hip speed at reset [m/s].')
   initial_speed_range: tuple = option(
       (0.0, 0.5), 'low,high [m/s]: start each training episode at a forward hip speed drawn '
       'from [low, high] in place of --initial_speed (empty: every episode at --initial_speed; '
@@ -99,17 +92,14 @@ class RunOptions:
   lp3_initial_speed_range: tuple = option(
       (), "low,high [m/s]: the start speed range of LP3's training episodes alone (default: "
       'the start of the other phases).')
-  initial_leg_split: float = option(tasks.INITIAL_LEG_SPLIT, 'φ_r = −φ_l at reset [rad].',
-                                    task=True)
-  hip_spring: str = option('leg_to_hip', 'Hip spring layout.', task=True,
+  initial_leg_split: float = option(tasks.INITIAL_LEG_SPLIT, 'φ_r = −φ_l at reset [rad].')
+  hip_spring: str = option('leg_to_hip', 'Hip spring layout.',
                            choices=('leg_to_hip', 'leg_to_leg'))
   step_height_range: tuple = option(
       (0.0, 0.015), 'low,high [m]: train every episode on the stepped terrain of §3.4 with a '
       'step height drawn from [low, high] (empty: flat ground).')
-  k_hip: Optional[float] = option(None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).',
-                                  task=True)
-  c_hip: Optional[float] = option(None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).',
-                                  task=True)
+  k_hip: Optional[float] = option(None, 'Hip spring stiffness [N·m/rad] (default: Table 1, 25).')
+  c_hip: Optional[float] = option(None, 'Hip damping [N·m·s/rad] (default: Table 1, 2).')
   collector: str = option(
       'inline', 'Step the environment in this process (inline) or in a second one, beside the '
       "learner's update (process). The same transitions either way.", group=SPEED,
@@ -117,7 +107,7 @@ class RunOptions:
   actor_gradients: str = option(
       'process', "Compute the actor's half of each update in a second process while this one "
       "computes the critics' (process), or both here (inline). The same numbers either way. "
-      'On 2 cores, use one second process, not both (BUILD_NOTES).', group=SPEED,
+      'On 2 cores, not with --collector=process too.', group=SPEED,
       choices=('process', 'inline'))
   checkpoint_every: int = option(50_000, 'Steps between checkpoints (at episode ends).',
                                  group=RUN)
@@ -166,7 +156,9 @@ def _checked(field, value):
 
 
 FIELDS = {field.name: field for field in dataclasses.fields(RunOptions)}
-TASK_OPTIONS = tuple(name for name, field in FIELDS.items() if field.metadata['task'])
+# The options that are task options of every environment of the run (the body, the start and
+# the reward's reading), which experiments read back from a policy's sidecar.
+TASK_OPTIONS = tuple(name for name in FIELDS if name in suite.COMMON_TASK_KWARGS)
 SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
                           if field.metadata['group'] == SPEED)
 

@@ -15,10 +15,12 @@ import time
 
 import numpy as np
 
-from agents import evaluation, options, policy as policy_lib
-from agents.progress import ProgressLine
+from agents import policy as policy_lib
+from agents.episode import hip_x, run_episode
+from agents.records.progress import ProgressLine
 from biped_suite import gait, suite
 from biped_suite.trace import Recorder
+
 
 class ExperimentError(ValueError):
   """Bad input to an experiment: nothing is written."""
@@ -58,7 +60,7 @@ def environment_options(policy):
   from its sidecar; experiments run from that initial state, as §3.1 does ("from the initial
   state"). Built-in policies have none."""
   config = policy.meta.get('config', {})
-  return {name: config[name] for name in options.TASK_OPTIONS if name in config}
+  return {name: config[name] for name in suite.COMMON_TASK_KWARGS if name in config}
 
 
 def run_trial(trial, policy=None):
@@ -72,10 +74,10 @@ def run_trial(trial, policy=None):
 
   def reached(e):
     if not origin and e.physics.time() >= trial.goal_from - 1e-9:
-      origin.append(evaluation.hip_x(e))
-    return bool(origin) and evaluation.hip_x(e) - origin[0] >= trial.distance
+      origin.append(hip_x(e))
+    return bool(origin) and hip_x(e) - origin[0] >= trial.distance
 
-  episode = evaluation.run_episode(env, policy, until=reached, recorder=recorder)
+  episode = run_episode(env, policy, until=reached, recorder=recorder)
   covered = episode.distance - origin[0] if origin else 0.0
   env.close()
   row = dict(trial.label, distance=episode.distance, duration=episode.duration,

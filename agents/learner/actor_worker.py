@@ -28,9 +28,8 @@ from typing import Optional
 import torch
 import torch.multiprocessing
 
-from agents import malloc
-from agents import sac
-from agents.sac import SAC
+from agents.learner import malloc, sac
+from agents.learner.sac import SAC
 
 SPIN_S = 2e-3          # how long a waiting side spins before it blocks, s
 POLL_S = 0.1           # a blocked side checks that the other one lives this often, s

@@ -5,7 +5,7 @@ import os
 import numpy as np
 import torch
 
-from agents.atomic import write_atomically
+from agents.records.atomic import write_atomically
 
 CHECKPOINT = 'checkpoint.pt'
 REPLAY = 'replay.pt'

@@ -2,7 +2,7 @@
 
 At the paper's network sizes, per-tensor optimiser bookkeeping costs more than the arithmetic;
 one flat tensor for every parameter (and one for the gradients) makes Adam and the Polyak
-average a few calls each, and lets another process share them (`agents.actor_worker`).
+average a few calls each, and lets another process share them (`agents.learner.actor_worker`).
 """
 
 import numbers

@@ -4,7 +4,10 @@ a log file (at most every `every` seconds)."""
 import sys
 import time
 
-RATE_MIN_SECONDS = 1.0  # wall time before a rate (and so an ETA) is shown [s]
+# A rate (and so an ETA) is shown once this process has run this long and this many steps since
+# its first step, so that start-up and the first step's wait are not in it.
+RATE_MIN_SECONDS = 10.0
+RATE_MIN_STEPS = 1000
 
 
 class ProgressLine:
@@ -34,18 +37,23 @@ class ProgressLine:
 
 class Clock:
   """A run's wall time: seconds over every resumed part (`wall_s`), and the steps and seconds
-  of this process (`since_start`), which give the progress line its rate."""
+  of this process since the first call of `since_first_step`, which give the progress line its
+  rate."""
 
-  def __init__(self, wall_before, step):
-    """`wall_before`: seconds of the run before this process; `step`: the step it starts at."""
-    self.wall_before, self.first_step, self.start = wall_before, step, time.time()
+  def __init__(self, wall_before):
+    """`wall_before`: seconds of the run before this process."""
+    self.wall_before, self.start = wall_before, time.time()
+    self.first = None  # (step, time) of the first `since_first_step`
 
   def wall_s(self):
     return self.wall_before + time.time() - self.start
 
-  def since_start(self, step):
-    """(steps, wall seconds) since this process started, at `step`."""
-    return step - self.first_step, time.time() - self.start
+  def since_first_step(self, step):
+    """(steps, wall seconds) at `step` since the first call, which returns (0, 0.0)."""
+    now = time.time()
+    if self.first is None:
+      self.first = (step, now)
+    return step - self.first[0], now - self.first[1]
 
 
 def format_duration(seconds):
@@ -62,13 +70,13 @@ def training_status(step, total, phase, episode, last_return, steps_done, elapse
     phase: the curriculum phase's name.
     episode: episodes finished.
     last_return: the return of the last finished episode, or None before the first ends.
-    steps_done, elapsed: steps and wall seconds since this process started; the rate and the
-      ETA are shown once `elapsed` reaches RATE_MIN_SECONDS.
+    steps_done, elapsed: steps and wall seconds of this process since its first step; the
+      rate and the ETA are shown from RATE_MIN_STEPS and RATE_MIN_SECONDS.
   """
   text = f'step {step}/{total} ({100 * step / total:.1f}%) {phase} episode {episode}'
   if last_return is not None:
     text += f' return {last_return:.1f}'
-  if elapsed >= RATE_MIN_SECONDS and steps_done > 0:
+  if elapsed >= RATE_MIN_SECONDS and steps_done >= RATE_MIN_STEPS:
     rate = steps_done / elapsed
     text += f' | {rate:.0f} steps/s | ETA {format_duration((total - step) / rate)}'
   return text

@@ -1,0 +1,1 @@
+"""What runs write: atomic files, CSV logs, checkpoints, and the progress line."""

@@ -1,0 +1,1 @@
+"""Many trainings on Ray: the sweeps' tables and runner (`ray_sweep`) and their summary."""
