@@ -313,3 +313,48 @@ def test_a_restored_agent_continues_exactly_as_the_original(autotune):
   assert torch.equal(original.params.data, restored.params.data)
   assert torch.equal(original.target_params.data, restored.target_params.data)
   assert torch.equal(original.log_alpha, restored.log_alpha)
+
+
+def n_step_replay(capacity, n_step, gamma, transitions):
+  """A replay of 1-D observations s = the index of each (reward, discount, last) added."""
+  replay = Replay(capacity, 1, 1, n_step=n_step, gamma=gamma)
+  for i, (reward, discount, last) in enumerate(transitions):
+    replay.add(torch.tensor([float(i)]), torch.tensor([0.0]), reward, torch.tensor([i + 1.0]),
+               discount, last)
+  return replay
+
+
+def sampled_by_obs(replay, batch=400):
+  """{s: (reward, next s, discount)} of a large batch."""
+  obs, _, reward, next_obs, discount = replay.sample(batch, torch.Generator().manual_seed(0))
+  return {int(o): (float(r), float(n), float(d))
+          for o, r, n, d in zip(obs[:, 0], reward, next_obs[:, 0], discount)}
+
+
+def test_n_step_returns_stop_at_an_episode_end_and_at_the_newest_transition():
+  # A falls at its third step; B ends at the time limit; C is under way (its second the newest).
+  transitions = [(1, 1, False), (2, 1, False), (4, 0, True),   # A
+                 (8, 1, False), (16, 1, True),                 # B
+                 (32, 1, False), (64, 1, False)]               # C
+  got = sampled_by_obs(n_step_replay(10, 3, 0.5, transitions))
+  assert got == {0: (1 + 0.5 * 2 + 0.25 * 4, 3, 0.0),   # three summed; the fall: no bootstrap
+                 1: (2 + 0.5 * 4, 3, 0.0), 2: (4, 3, 0.0),
+                 3: (8 + 0.5 * 16, 5, 0.5),             # two summed: bootstraps after γ²
+                 4: (16, 5, 1.0),                       # the time limit: after γ
+                 5: (32 + 0.5 * 64, 7, 0.5), 6: (64, 7, 1.0)}
+
+
+def test_n_step_returns_follow_the_ring_past_its_end():
+  # Six added to a ring of four: it holds s = 2, 3, 4, 5, and s = 3's followers wrap around.
+  got = sampled_by_obs(n_step_replay(4, 3, 0.5, [(1.0, 1.0, False)] * 6))
+  assert got == {2: (1.75, 5, 0.25), 3: (1.75, 6, 0.25), 4: (1.5, 6, 0.5), 5: (1.0, 6, 1.0)}
+
+
+def test_one_step_samples_are_the_drawn_transitions_and_n_step_draws_the_same_rows():
+  transitions = [(float(i), 1.0, i % 4 == 3) for i in range(12)]
+  one = n_step_replay(12, 1, 0.9, transitions).sample(64, torch.Generator().manual_seed(3))
+  three = n_step_replay(12, 3, 0.9, transitions).sample(64, torch.Generator().manual_seed(3))
+  assert torch.equal(one[0], three[0]) and torch.equal(one[1], three[1])  # the same draws
+  assert torch.equal(one[2], one[0][:, 0]) and torch.equal(one[4], torch.ones(64))
+  with pytest.raises(ValueError, match='n_step'):
+    Replay(4, 1, 1, n_step=0)

@@ -123,6 +123,34 @@ def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path
   assert state['time_to_gate']['steps'] == int(second['step'])
 
 
+def test_stop_at_gate_ends_the_run_at_the_first_pass_with_a_checkpoint(tmp_path, monkeypatch):
+  def fake_gate(actor, config, workers, stop_early, folder):  # fails once, then passes
+    check = gate.Check('walk', 'default', fake_gate.calls > 0, 'synthetic')
+    fake_gate.calls += 1
+    return [check], check.passed
+  fake_gate.calls = 0
+  monkeypatch.setattr(gate, 'evaluate_actor', fake_gate)
+  run_in_process(tmp_path, total_steps=5000, eval_every=50, gate=True, stop_at_gate=True)
+  first, second = evaluations(tmp_path)  # nothing after the pass
+  assert (first['gate'], second['gate']) == ('fail: walk (default)', 'pass')
+  state = checkpoint.load(str(tmp_path / 'checkpoint.pt'))
+  assert state['step'] == int(second['step']) < 5000
+  assert state['time_to_gate']['steps'] == state['step']
+  # Resumed, the run is over: nothing more is trained or evaluated.
+  run_in_process(tmp_path, total_steps=5000, eval_every=50, gate=True, stop_at_gate=True,
+                 resume=True)
+  assert checkpoint.load(str(tmp_path / 'checkpoint.pt'))['step'] == state['step']
+  assert len(evaluations(tmp_path)) == 2
+
+
+def test_n_step_is_recorded_and_checked(tmp_path):
+  run_in_process(tmp_path, total_steps=300, n_step=3)
+  assert json.loads((tmp_path / 'config.json').read_text())['n_step'] == 3
+  for bad in (0, 2.5):
+    with pytest.raises(ValueError, match='n_step must be an integer >= 1'):
+      options.RunOptions(n_step=bad)
+
+
 def test_resume_refuses_changed_flags_and_stale_workdirs(tmp_path):
   run_in_process(tmp_path, total_steps=200)
   with pytest.raises(ValueError, match='seed'):

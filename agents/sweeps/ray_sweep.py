@@ -22,6 +22,14 @@ from agents.training import options
 # Each condition's flags, added to the sweep's `base` and the command's --steps and --seed.
 SWEEPS = {
     'seeds': {'base': {}, 'conditions': {'recipe': {}}},
+    # What brings the gate sooner: the recipe and one change each, every trial ended at its
+    # first gate pass (BUILD_NOTES, "Time to the gate").
+    'time_to_gate': {'base': {'stop_at_gate': True}, 'conditions': {
+        'recipe': {},
+        'lr_1e-3': {'lr': 1e-3},
+        'n_step_3': {'n_step': 3},
+        'autotune': {'autotune': True},
+    }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.
     'ablations': {'base': {'curriculum': 'scaled'}, 'conditions': {

@@ -110,7 +110,8 @@ def build(args):
   malloc.keep_freed_memory()
   torch.manual_seed(args.seed)
   agent = build_agent(args)
-  replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
+  replay = Replay(args.replay_size, biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE,
+                  n_step=args.n_step, gamma=args.gamma)
   run_config = json.loads(json.dumps({  # as it reads back from a checkpoint
       **args.recorded(), 'phases': [dataclasses.asdict(p) for p in schedule.phases]}))
   return schedule, agent, replay, run_config, restore(args, agent, replay, run_config) or {}
@@ -237,7 +238,7 @@ class Stepper:
       taken, self.ahead = self.ahead, None
       return taken
     transition = unpack(self.collector.result())
-    self.replay.add(*transition[:5])
+    self.replay.add(*transition)
     updating = step + 1 >= self.refill_until
     if updating:
       self.updates.prepare(*self.replay.sample(self.batch_size))
@@ -300,12 +301,12 @@ class Run:
     self.progress = ProgressLine(args.progress_every)
 
   def loop(self):
-    """Steps, updates and logs until --total_steps: one update per environment step."""
+    """Steps, updates and logs until the run is `done`: one update per environment step."""
     total, stepper = self.args.total_steps, self.stepper
     self._enter_phase()
     stepper.start_episode(self.step)
     episode, metrics = EpisodeStats(), {}
-    while self.step < total:
+    while not self.done():
       (obs, _, reward, next_obs, discount, last), update = stepper.advance(self.step, total)
       self.step += 1
       metrics = metrics if update is None else update
@@ -315,10 +316,16 @@ class Run:
         episode = EpisodeStats()
       if last or self.step >= total:  # a run may end mid-episode
         self._evaluate_and_checkpoint()
-      if last and self.step < total:
+      if last and not self.done():
         self._enter_phase()
         stepper.start_episode(self.step)
-      self.progress.show(self._progress_text, force=self.step >= total)
+      self.progress.show(self._progress_text, force=self.done())
+
+  def done(self):
+    """Whether the run has ended: at --total_steps, or with --stop_at_gate once an evaluated
+    actor has passed the gate (at an episode end)."""
+    return (self.step >= self.args.total_steps
+            or self.args.stop_at_gate and self.time_to_gate is not None)
 
   def _enter_phase(self):
     """The curriculum phase at this step, for the next episode."""
@@ -345,7 +352,7 @@ class Run:
                                             self.phase.name, self.time_to_gate, self.clock.wall_s(),
                                             self.files.eval_log)
       self.last_eval = self.step
-    if due(self.step, self.last_checkpoint, self.args.checkpoint_every, final):
+    if due(self.step, self.last_checkpoint, self.args.checkpoint_every, final or self.done()):
       self.files.save_checkpoint(self.stepper.replay, self.agent.evaluated_actor, {
           'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
           'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,

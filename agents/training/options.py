@@ -52,6 +52,9 @@ class RunOptions:
   alpha: float = option(Config.alpha, 'Entropy temperature α (initial value with --autotune).')
   autotune: bool = option(Config.autotune, 'Tune α towards entropy −2.')
   tau: float = option(Config.tau, 'Polyak rate of the target critics.')
+  n_step: int = option(
+      1, 'Transitions of one episode whose discounted rewards each TD target sums before it '
+      'bootstraps (1: one-step SAC, the paper).')
   lr: float = option(Config.actor_lr, 'Adam learning rate of actor and critics.')
   actor_average_rate: float = option(
       1e-4, "Polyak rate of an average of the actor's weights that the "
@@ -116,6 +119,9 @@ class RunOptions:
       True, 'At each evaluation until one passes, run the gate (agents.experiments.gate) on the '
       'current actor, stopping at its first failing stage; keep the first actor that passes as '
       'best.safetensors.', group=RUN)
+  stop_at_gate: bool = option(
+      False, 'End the run at the first evaluation whose actor passes the gate (its '
+      'best.safetensors), before --total_steps.', group=RUN)
   threads: int = option(1, 'torch threads.', group=RUN)
   progress_every: float = option(5.0, 'Seconds between progress lines.', group=RUN)
 
@@ -125,6 +131,8 @@ class RunOptions:
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
     checks.nonnegative('fall_penalty', self.fall_penalty, 'reward units')
     checks.probability('actor_average_rate', self.actor_average_rate)
+    if not (isinstance(self.n_step, int) and self.n_step >= 1):
+      raise ValueError(f'n_step must be an integer >= 1, got {self.n_step!r}')
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""
