@@ -1,4 +1,5 @@
-r"""Studies of many training runs on Ray: seeds, the Fig. 13 ablations, body variants.
+r"""Studies of many training runs on Ray: seeds, screens of the time to the gate, the Fig. 13
+ablations, body variants.
 
     python -m agents.sweep --sweep=ablations --out=runs/fig13 --steps=300000 --seeds=0
     python -m agents.sweep --sweep=seeds --out=runs/seeds --address=auto   # on a Ray cluster

@@ -174,3 +174,16 @@ def test_the_video_without_a_renderer_says_how_to_get_one(tmp_path):
                           capture_output=True, text=True, timeout=300,
                           env={**env, 'MUJOCO_GL': 'disable'})
   assert result.returncode == 2 and 'set MUJOCO_GL=egl' in result.stderr, result.stderr[-500:]
+
+
+def test_an_experiment_without_mujoco_gl_runs_and_prints_no_renderer_warning(tmp_path):
+  """Nothing of the report renders, so it needs no MUJOCO_GL (and, headless, no GLFW)."""
+  env = {k: v for k, v in os.environ.items()
+         if k not in ('MUJOCO_GL', 'PYOPENGL_PLATFORM', 'DISPLAY', 'WAYLAND_DISPLAY')}
+  result = subprocess.run([sys.executable, '-m', 'agents.rollout', '--experiment=sweep',
+                           '--policy=zero', '--omega_max=0.01', '--distance=1',
+                           '--time_limit=1', '--workers=1', f'--out={tmp_path}/o'], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300, env=env)
+  assert result.returncode == 0, result.stderr[-500:]
+  assert 'GLFW' not in result.stderr and 'Warning' not in result.stderr, result.stderr[-500:]
+  assert os.path.exists(f'{tmp_path}/o/sweep.csv')
