@@ -143,12 +143,14 @@ def test_stop_at_gate_ends_the_run_at_the_first_pass_with_a_checkpoint(tmp_path,
   assert len(evaluations(tmp_path)) == 2
 
 
-def test_n_step_is_recorded_and_checked(tmp_path):
-  run_in_process(tmp_path, total_steps=300, n_step=3)
-  assert json.loads((tmp_path / 'config.json').read_text())['n_step'] == 3
-  for bad in (0, 2.5):
-    with pytest.raises(ValueError, match='n_step must be an integer >= 1'):
-      options.RunOptions(n_step=bad)
+def test_n_step_and_updates_per_step_are_recorded_and_checked(tmp_path):
+  run_in_process(tmp_path, total_steps=300, n_step=3, updates_per_step=2)
+  config = json.loads((tmp_path / 'config.json').read_text())
+  assert (config['n_step'], config['updates_per_step']) == (3, 2)
+  for name in ('n_step', 'updates_per_step'):
+    for bad in (0, 2.5):
+      with pytest.raises(ValueError, match=f'{name} must be an integer >= 1'):
+        options.RunOptions(**{name: bad})
 
 
 def test_resume_refuses_changed_flags_and_stale_workdirs(tmp_path):
@@ -483,16 +485,17 @@ def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
   assert [p['omega_v_range'] for p in config['phases']] == [[0.5, 1.0], [0.5, 1.0], [0.0, 2.93]]
 
 
-@pytest.mark.parametrize('actor_gradients, symmetry', [('inline', 'reward'),
-                                                      ('process', 'reward'),
-                                                      ('process', 'loss')])
-def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradients, symmetry):
+@pytest.mark.parametrize('actor_gradients, symmetry, updates_per_step, n_step', [
+    ('inline', 'reward', 1, 1), ('process', 'reward', 1, 1), ('process', 'loss', 1, 1),
+    ('process', 'loss', 2, 3)])
+def test_the_loop_is_plain_sac(tmp_path, actor_gradients, symmetry, updates_per_step, n_step):
   """The overlapped loop (the next step during the update, the next batch drawn while the
-  worker finishes) gives what the plain loop written here gives: step, add, sample, update,
-  with the action of step t + 1 from the actor before update t, and ω_s of the mirror loss
-  set at the episode end where a phase begins."""
+  worker finishes) gives what the plain loop written here gives: step, add, sample, update
+  (`updates_per_step` times), with the action of step t + 1 from the actor before the step's
+  last update, and ω_s of the mirror loss set at the episode end where a phase begins."""
   total, starts = 400, FAST['learning_starts']
-  run = dict(total_steps=total, symmetry=symmetry, curriculum='scaled')
+  run = dict(total_steps=total, symmetry=symmetry, curriculum='scaled',
+             updates_per_step=updates_per_step, n_step=n_step)
   trained = run_in_process(tmp_path, actor_gradients=actor_gradients, **run)
 
   args = options.RunOptions(**{**FAST, **run})
@@ -500,7 +503,8 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
   agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, Config(),
               mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                       biped_suite.observation.MIRROR_ACTION_PERMUTATION))
-  replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE)
+  replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE,
+                  n_step=n_step, gamma=args.gamma)
   collector = Collector(loop.task_kwargs(args), 0, 100, symmetry_reward=symmetry == 'reward')
   schedule = loop.build_curriculum(args)
   updates = Updates(agent)
@@ -516,8 +520,10 @@ def test_the_loop_is_plain_sac_with_one_update_per_step(tmp_path, actor_gradient
   while step < total:
     obs, action, reward, next_obs, discount, last = unpack(collector.result())
     step += 1
-    replay.add(obs, action, reward, next_obs, discount)
+    replay.add(obs, action, reward, next_obs, discount, last)
     if step >= starts:
+      for _ in range(updates_per_step - 1):
+        updates.update(*replay.sample(256))
       updates.prepare(*replay.sample(256))
       updates.start()
     if not last:

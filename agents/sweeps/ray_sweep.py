@@ -29,6 +29,7 @@ SWEEPS = {
         'lr_1e-3': {'lr': 1e-3},
         'n_step_3': {'n_step': 3},
         'autotune': {'autotune': True},
+        'updates_per_step_2': {'updates_per_step': 2},
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.

@@ -197,6 +197,7 @@ class Stepper:
       raise
     self.replay, self.agent, self.batch_size = replay, agent, args.batch_size
     self.symmetry_loss = args.symmetry == 'loss'
+    self.updates_per_step = args.updates_per_step
     self.refill_until, self.uniform_until = warm_up(args, step, len(replay), bool(state))
     self.ahead = None  # step t + 1's `_take`, run during update t
 
@@ -210,13 +211,18 @@ class Stepper:
     self._request(step)
 
   def advance(self, step, total):
-    """Takes step t, the one after `step`, and runs its update t once learning has started.
+    """Takes step t, the one after `step`, and runs its update t once learning has started
+    (with --updates_per_step = k, k updates on new batches, the last of them update t).
     Unless the episode or the run ends, it requests step t + 1 (acted on with the parameters
-    before update t) and takes it while update t finishes. Returns (transition, the update's
+    before update t) and takes it while update t finishes. Returns (transition, update t's
     metrics or None)."""
     transition, updating = self._take(step)
     step += 1
     if updating:
+      for _ in range(self.updates_per_step - 1):
+        self.updates.start()
+        self.updates.finish()
+        self.updates.prepare(*self.replay.sample(self.batch_size))
       self.updates.start()
     last = transition[-1]
     stepping = not last and step < total

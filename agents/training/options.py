@@ -52,6 +52,8 @@ class RunOptions:
   alpha: float = option(Config.alpha, 'Entropy temperature α (initial value with --autotune).')
   autotune: bool = option(Config.autotune, 'Tune α towards entropy −2.')
   tau: float = option(Config.tau, 'Polyak rate of the target critics.')
+  updates_per_step: int = option(
+      1, 'SAC updates per environment step, each on a new batch (1: the paper).')
   n_step: int = option(
       1, 'Transitions of one episode whose discounted rewards each TD target sums before it '
       'bootstraps (1: one-step SAC, the paper).')
@@ -131,8 +133,10 @@ class RunOptions:
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
     checks.nonnegative('fall_penalty', self.fall_penalty, 'reward units')
     checks.probability('actor_average_rate', self.actor_average_rate)
-    if not (isinstance(self.n_step, int) and self.n_step >= 1):
-      raise ValueError(f'n_step must be an integer >= 1, got {self.n_step!r}')
+    for name in ('n_step', 'updates_per_step'):
+      value = getattr(self, name)
+      if not (isinstance(value, int) and value >= 1):
+        raise ValueError(f'{name} must be an integer >= 1, got {value!r}')
 
   def recorded(self):
     """The options that the checkpoint's config and the policy sidecar hold, as JSON values."""
