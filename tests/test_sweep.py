@@ -159,3 +159,19 @@ def test_summarise_lists_every_trial_before_any_runs_and_bad_flags_fail(tmp_path
   assert binary('--sweep=ablations', f'--out={tmp_path}', '--seeds=a').returncode != 0
   bad = binary('--sweep=ablations', f'--out={tmp_path}', '--train_flags=nonsense')
   assert bad.returncode != 0 and 'name=value' in bad.stderr
+
+
+def test_gate_progress_reads_the_furthest_stage_and_the_first_run_from_eval_csv():
+  def rows(step, verdict, run_fell):
+    return [{'step': str(step), 'omega_v': omega_v, 'gate': verdict,
+             'fell': run_fell if omega_v == '2.5' else '1'} for omega_v in ('0', '1', '2.5')]
+  evals = (rows(50, 'fail: walk (default), run (default)', '1')
+           + rows(100, 'fail: run (default)', '0')
+           + rows(150, 'fail: transition (default)', '0')
+           + rows(200, 'fail: walk (default)', '1'))
+  assert summary.gate_progress(evals) == {'furthest_stage': 'transition', 'past_steady': 1,
+                                          'first_run_step': 100}
+  assert summary.gate_progress(rows(50, 'pass', '0'))['furthest_stage'] == 'pass'
+  assert summary.stage_reached('fail: steps walk (default), steps run (trained)') == 'steps'
+  assert summary.gate_progress(rows(50, '', '1')) == {  # --nogate: no verdicts
+      'furthest_stage': None, 'past_steady': 0, 'first_run_step': None}

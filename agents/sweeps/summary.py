@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from agents import learning_curve
+from agents.experiments.gate import STAGES
 from agents.records import checkpoint
 from agents.records.atomic import write_atomically
 
@@ -20,6 +21,10 @@ RESULT = 'result.json'   # a finished trial's marker and summary
 FAILED = 'failed.json'   # a trial whose retries are spent: its last error
 FINAL_EPISODES = 20      # the final return is the mean of the last this many episodes
 CURVE_BINS = 50          # steps bins of a learning curve
+RUN_COMMAND = '2.5'      # eval.csv's ω_v of the run
+# The gate stage of each check that eval.csv's `gate` column names.
+CHECK_STAGES = {'walk': 'steady', 'run': 'steady', 'transition': 'transition',
+                'sweep': 'sweep', 'steps walk': 'steps', 'steps run': 'steps'}
 
 
 def write_json(path, value):
@@ -46,7 +51,7 @@ def trial_result(workdir):
             'final_return': (float(np.mean([float(r['episode_return'])
                                             for r in episodes[-FINAL_EPISODES:]]))
                              if episodes else None),
-            'gate': False, 'time_to_gate': None, 'distances': {}}
+            'gate': False, 'time_to_gate': None, 'distances': {}, **gate_progress(evals)}
   if evals:
     last = evals[-1]['step']
     result['distances'] = {r['omega_v']: float(r['distance']) for r in evals
@@ -56,6 +61,31 @@ def trial_result(workdir):
     with open(best) as f:
       result.update(gate=True, time_to_gate=json.load(f).get('time_to_gate'))
   return result
+
+
+def stage_reached(verdict):
+  """The gate stage at which one evaluation's verdict stopped (`pass` if none), or None
+  where the gate did not run (an empty cell)."""
+  if verdict == 'pass':
+    return 'pass'
+  if not verdict.startswith('fail: '):
+    return None
+  names = [check.rsplit(' (', 1)[0] for check in verdict[len('fail: '):].split(', ')]
+  return min((CHECK_STAGES[name] for name in names), key=STAGES.index)
+
+
+def gate_progress(evals):
+  """How far a run's actors got towards the gate, from eval.csv's rows: the furthest stage
+  any evaluation reached (`pass` when one passed), the evaluations past its walk and run, and
+  the first step at which the run's evaluation (ω_v = 2.5) went its whole episode without a
+  fall."""
+  order = (*STAGES, 'pass')
+  reached = [stage_reached(r['gate']) for r in evals if r['omega_v'] == evals[0]['omega_v']]
+  reached = [s for s in reached if s is not None]
+  runs = [int(r['step']) for r in evals if r['omega_v'] == RUN_COMMAND and r['fell'] == '0']
+  return {'furthest_stage': max(reached, key=order.index) if reached else None,
+          'past_steady': sum(s != 'steady' for s in reached),
+          'first_run_step': runs[0] if runs else None}
 
 
 def _condition(name):
@@ -77,16 +107,19 @@ def snapshot(out, table):
 
 def summary_lines(table, states):
   """The Markdown table of every trial of `table`, from its `snapshot`."""
-  lines = ['| condition | seed | steps | wall | gate | time to gate | final return | '
-           'distance ω_v = 0 / 1 / 2.5 [m] | state |', '|---|---|---|---|---|---|---|---|---|']
+  lines = ['| condition | seed | steps | wall | gate | time to gate | furthest gate stage | '
+           'evaluations past walk and run | first 10 s run at ω_v = 2.5 [steps] | final return | '
+           'distance ω_v = 0 / 1 / 2.5 [m] | state |', '|---' * 12 + '|']
   for name, trial_flags in table.items():
     r, state = states[name]
     gate = r['time_to_gate']
     to_gate = f'{gate["steps"]:,} steps, {gate["wall_s"] / 60:.0f} min' if gate else '–'
     distances = ' / '.join(f'{v:.1f}' for v in r['distances'].values()) or '–'
     final = f'{r["final_return"]:.1f}' if r['final_return'] is not None else '–'
+    first_run = f'{r["first_run_step"]:,}' if r['first_run_step'] is not None else '–'
     lines.append(f'| {_condition(name)} | {trial_flags["seed"]} | {r["steps"]:,} | '
                  f'{r["wall_s"] / 60:.0f} min | {"pass" if r["gate"] else "–"} | {to_gate} | '
+                 f'{r["furthest_stage"] or "–"} | {r["past_steady"]} | {first_run} | '
                  f'{final} | {distances} | {state} |')
   return lines
 
