@@ -1,5 +1,6 @@
 """A sweep's results from its trial folders: `summary.md` (one row per trial) and `fig13.png`
-(the episode return against steps per condition, mean and spread over seeds, as Fig. 13).
+(a panel per condition of the episode return against steps, mean and range over seeds, with
+the gate passes marked, in Fig. 13's layout).
 
 Reads only what `agents.train` writes (`checkpoint.pt`, `log.csv`, `eval.csv`, `best.json`),
 so it works while trials run and on finished sweeps alike; it does not need Ray.
@@ -131,42 +132,59 @@ def progress_lines(table, states):
                    for name, trial_flags in table.items())
 
 
-def plot(out, table, path):
-  """Fig. 13's panel: per condition the binned episode return, mean over seeds and spread."""
+def _binned_returns(runs):
+  """(bin centres, (runs, bins) mean episode returns) of `runs` (log.csv rows each) on one
+  steps grid; bins where no run ended an episode are left out."""
+  top = max(int(r[-1]['step']) for r in runs)
+  edges = np.linspace(0, top, CURVE_BINS + 1)
+  curves = []
+  for run in runs:
+    step = np.array([int(r['step']) for r in run])
+    ret = np.array([float(r['episode_return']) for r in run])
+    index = np.clip(np.digitize(step, edges) - 1, 0, CURVE_BINS - 1)
+    curve = np.full(CURVE_BINS, np.nan)
+    for i in np.unique(index):
+      curve[i] = ret[index == i].mean()
+    curves.append(curve)
+  curves = np.array(curves)
+  filled = ~np.all(np.isnan(curves), axis=0)
+  return ((edges[1:] + edges[:-1]) / 2)[filled], curves[:, filled]
+
+
+def plot(out, table, path, states=None):
+  """Fig. 13's layout: a panel per condition (A–F for the ablations) of the binned episode
+  return against steps, mean over seeds and their range, with each seed's gate pass marked."""
   import matplotlib  # pylint: disable=import-outside-toplevel
   matplotlib.use('Agg')
   import matplotlib.pyplot as plt  # pylint: disable=import-outside-toplevel
-  fig, ax = plt.subplots(figsize=(8, 4.5))
-  by_condition = {}
+  states = snapshot(out, table) if states is None else states
+  conditions = {}
   for name in table:
-    by_condition.setdefault(_condition(name), []).append(_rows(os.path.join(out, name),
-                                                               'log.csv'))
-  for condition, runs in by_condition.items():
-    runs = [r for r in runs if r]
+    conditions.setdefault(_condition(name), []).append(name)
+  columns = min(3, len(conditions))
+  rows = -(-len(conditions) // columns)
+  fig, axes = plt.subplots(rows, columns, figsize=(4 * columns, 3 * rows), sharex=True,
+                           squeeze=False)
+  for ax, (condition, names) in zip(axes.flat, conditions.items()):
+    runs = [r for r in (_rows(os.path.join(out, name), 'log.csv') for name in names) if r]
+    ax.set_title(f'{condition} ({len(runs)} of {len(names)} seeds)', fontsize=9)
     if not runs:
       continue
-    top = max(int(r[-1]['step']) for r in runs)
-    edges = np.linspace(0, top, CURVE_BINS + 1)
-    curves = []
-    for run in runs:
-      step = np.array([int(r['step']) for r in run])
-      ret = np.array([float(r['episode_return']) for r in run])
-      index = np.clip(np.digitize(step, edges) - 1, 0, CURVE_BINS - 1)
-      curve = np.full(CURVE_BINS, np.nan)
-      for i in np.unique(index):
-        curve[i] = ret[index == i].mean()
-      curves.append(curve)
-    curves = np.array(curves)
-    filled = ~np.all(np.isnan(curves), axis=0)  # bins where some seed ended an episode
-    curves, centres = curves[:, filled], ((edges[1:] + edges[:-1]) / 2)[filled]
-    line, = ax.plot(centres, np.nanmean(curves, axis=0), label=f'{condition} ({len(runs)} seeds)')
+    centres, curves = _binned_returns(runs)
+    line, = ax.plot(centres, np.nanmean(curves, axis=0), lw=1.2)
     ax.fill_between(centres, np.nanmin(curves, axis=0), np.nanmax(curves, axis=0),
-                    color=line.get_color(), alpha=0.2, lw=0)
-  ax.set_xlabel('environment steps')
-  ax.set_ylabel('episode return')
-  ax.set_title('Fig. 13: learning curves per condition (mean; band: range over seeds)')
-  if ax.lines:
-    ax.legend(fontsize=7)
+                    color=line.get_color(), alpha=0.25, lw=0)
+    passes = [states[name][0]['time_to_gate'] for name in names]
+    for gate in (g for g in passes if g):
+      ax.axvline(gate['steps'], color='k', ls='--', lw=0.8)
+  for ax in axes.flat[len(conditions):]:
+    ax.set_visible(False)
+  for ax in axes[-1]:
+    ax.set_xlabel('environment steps')
+  for ax in axes[:, 0]:
+    ax.set_ylabel('episode return')
+  fig.suptitle('Episode return per condition: mean over seeds, band their range; dashed: a '
+               "seed's gate pass", fontsize=9)
   fig.tight_layout()
   fig.savefig(path, dpi=120, format='png')
   plt.close(fig)
@@ -182,5 +200,5 @@ def write_summary(out, table, states=None):
     with open(tmp, 'w') as f:
       f.write(text)
   write_atomically(os.path.join(out, SUMMARY), write)
-  write_atomically(os.path.join(out, FIGURE), lambda tmp: plot(out, table, tmp))
+  write_atomically(os.path.join(out, FIGURE), lambda tmp: plot(out, table, tmp, states))
   return text
