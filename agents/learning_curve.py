@@ -116,4 +116,4 @@ if __name__ == '__main__':
   flags.DEFINE_integer('band_window', 500_000, 'Steps per row of the table of command bands.')
   flags.DEFINE_list('bands', ['0', '0.1', '0.5', '1', '1.5', '2', '2.5', '3'],
                     'Edges of the ω_v bands of the table.')
-  command_line.run(main, 'agents.learning_curve', (OSError, ValueError))
+  command_line.run(main, 'agents.learning_curve', (OSError,))

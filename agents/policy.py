@@ -11,7 +11,7 @@ import numpy as np
 import safetensors.torch
 import torch
 
-from agents.learner.sac import Actor
+from agents.learner.sac import Actor, Config
 from agents.records import checkpoint
 from agents.records.atomic import write_atomically
 from biped_suite import observation
@@ -120,7 +120,8 @@ def checkpoint_actor(path, which):
   try:
     weights, config = state['agent'], state['config']
     name = 'actor_average' if which == 'evaluated' and 'actor_average' in weights else 'actor'
-    actor = Actor(observation.OBSERVATION_SIZE, observation.ACTION_SIZE, int(config['hidden']))
+    actor = Actor(observation.OBSERVATION_SIZE, observation.ACTION_SIZE,
+                  int(config.get('hidden', Config.hidden)))
     actor.load_state_dict(weights[name])
   except (KeyError, TypeError, RuntimeError) as e:
     raise checkpoint.CheckpointError(f'{path} does not hold a training run\'s actor: {e!r}') from e

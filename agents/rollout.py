@@ -16,10 +16,11 @@ import os
 from absl import flags
 
 from agents import command_line, policy as policy_lib
-from agents.experiments import command_sweep, energy, noise, report, steps, transition, video
+from agents.experiments import (command_sweep, energy, noise_robustness, report, steps,
+                                transition, video)
 from agents.experiments.trial_runner import ExperimentError, staged
 
-MODULES = {'sweep': command_sweep, 'energy': energy, 'noise': noise, 'steps': steps,
+MODULES = {'sweep': command_sweep, 'energy': energy, 'noise': noise_robustness, 'steps': steps,
            'transition': transition, 'video': video, 'report': report}
 EXPERIMENTS = tuple(MODULES)
 FLAGS = flags.FLAGS

@@ -24,7 +24,7 @@ from absl import app, flags
 
 from agents import command_line
 from agents.sweeps import summary
-from agents.sweeps.ray_sweep import SWEEPS, SweepFailed, run_sweep, trials
+from agents.sweeps.ray_sweep import SWEEPS, SweepFailed, SweepSettingsError, run_sweep, trials
 
 
 def define_flags():
@@ -74,11 +74,11 @@ def main(argv):
     run_sweep(values.sweep, values.out, seeds, values.steps, extra, values.address,
               values.cpus_per_trial, values.retries)
   except SweepFailed as e:
-    sys.exit(f'{e} (each folder\'s loop.log; the same command runs them again)')
+    sys.exit(f'{e} (each folder\'s train.log; the same command runs them again)')
   print(f'{len(table)} trials done in {time.time() - start:.0f} s; '
         f'{os.path.join(values.out, summary.SUMMARY)}')
 
 
 if __name__ == '__main__':
   define_flags()
-  command_line.run(main, 'agents.sweep', (ValueError,))
+  command_line.run(main, 'agents.sweep', (SweepSettingsError,))

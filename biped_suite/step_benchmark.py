@@ -1,4 +1,4 @@
-"""Environment cost against raw physics: `python -m biped_suite.benchmark`.
+"""Environment cost against raw physics: `python -m biped_suite.step_benchmark`.
 
 Prints, from one run, control steps/s of the `walk` environment with a fixed random action
 sequence, the raw `mujoco.mj_step` rate on the same compiled model with the same number of

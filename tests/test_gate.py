@@ -135,7 +135,8 @@ def test_a_trial_succeeds_only_by_covering_its_distance_without_a_fall():
 def test_transition_trials_follow_the_suite_s_profiles():
   assert [trial_runner.ramps(p) for p in trial_runner.TRANSITIONS] == [1, 1, 2]
   assert [trial_runner.last_ramp_start(p) for p in trial_runner.TRANSITIONS] == [5.0, 5.0, 15.0]
-  assert [trial_runner.transition_trial(p).time_limit for p in trial_runner.TRANSITIONS] == [15.0, 15.0, 25.0]
+  assert [trial_runner.transition_trial(p).time_limit
+          for p in trial_runner.TRANSITIONS] == [15.0, 15.0, 25.0]
   assert trial_runner.transition_trial('walk_run_walk', {'ramp_start': 2.0}).time_limit == 22.0
   assert trial_runner.TRANSITIONS == {'walk_to_run': 'run', 'run_to_walk': 'walk',
                                 'walk_run_walk': 'walk'}  # the gait of the final command

@@ -132,7 +132,8 @@ def test_trials_start_from_the_initial_state_the_policy_was_trained_with(tmp_pat
   path = str(tmp_path / 'p.safetensors')
   policy.save(path, Actor(14, 2, 100), {'initial_speed': 0.5, 'seed': 3, 'hip_spring': 'leg_to_leg'})
   loaded = policy.load(path)
-  assert trial_runner.environment_options(loaded) == {'initial_speed': 0.5, 'hip_spring': 'leg_to_leg'}
+  assert trial_runner.environment_options(loaded) == {'initial_speed': 0.5,
+                                                     'hip_spring': 'leg_to_leg'}
   assert trial_runner.environment_options(policy.load('zero')) == {}
   trial = trial_runner.Trial('command', {'omega_v': 0.0}, time_limit=0.02)
   _, trace = trial_runner.run_trial(trial, loaded)

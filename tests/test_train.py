@@ -32,7 +32,7 @@ from agents.training.collector import ActorCopy, Collector, CollectorProcess, un
 from biped_suite import curriculum, rewards
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# The paper's options (what these tests were written for) at a small scale.
+# The paper's options at a small scale.
 FAST = dict(options.PAPER, learning_starts=100, checkpoint_every=150, eval_every=10**9,
             replay_size=5000, progress_every=0.5, gate=False)
 
@@ -677,6 +677,8 @@ def test_run_options_refuse_bad_values_with_the_option_named(tmp_path):
     options.RunOptions(fall_penalty=-5.0)
   with pytest.raises(ValueError, match=r'actor_average_rate must be in \[0, 1\]'):
     options.RunOptions(actor_average_rate=1.5)
+  with pytest.raises(ValueError, match='stop_at_gate .* needs the gate'):
+    options.RunOptions(stop_at_gate=True, gate=False)
 
 
 def test_recorded_options_name_every_result_and_speed_option_and_no_run_option():

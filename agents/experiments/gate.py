@@ -43,6 +43,9 @@ COMMANDS = {'walk': suite.WALK_COMMAND, 'run': suite.RUN_COMMAND}
 DEFAULT_START = {'initial_speed': tasks.INITIAL_SPEED, 'initial_leg_split': tasks.INITIAL_LEG_SPLIT}
 SKIP = 2.0                                     # [s] of start-up left out of gait measures
 STAGES = ('steady', 'transition', 'sweep', 'steps')  # cheapest first; 'steady' is the screen
+# The stage of each `Check` the gate makes, by its name.
+CHECK_STAGES = {'walk': 'steady', 'run': 'steady', 'transition': 'transition', 'sweep': 'sweep',
+                'steps walk': 'steps', 'steps run': 'steps'}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,9 +73,9 @@ def trials(start_kwargs, stages=STAGES):
   for stage in stages:
     for start, kwargs in start_kwargs.items():
       def constant(check, omega_v):
-        return trial_runner.Trial('command', dict(omega_v=omega_v, **kwargs), distance=DISTANCE,
-                                time_limit=TIME_LIMIT,
-                                label=dict(check=check, start=start, omega_v=omega_v))
+        return trial_runner.Trial('command', dict(omega_v=omega_v, **kwargs),
+                                  distance=DISTANCE, time_limit=TIME_LIMIT,
+                                  label=dict(check=check, start=start, omega_v=omega_v))
       if stage == 'steady':
         result += [constant(name, COMMANDS[name]) for name in ('walk', 'run')]
       elif stage == 'transition':

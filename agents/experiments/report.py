@@ -6,10 +6,10 @@ import platform
 
 import torch
 
-from agents.experiments import command_sweep, energy, noise, steps, transition
+from agents.experiments import command_sweep, energy, noise_robustness, steps, transition
 from biped_suite import gait, noise as noise_groups, suite
 
-EXPERIMENTS = {'sweep': command_sweep, 'energy': energy, 'noise': noise, 'steps': steps,
+EXPERIMENTS = {'sweep': command_sweep, 'energy': energy, 'noise': noise_robustness, 'steps': steps,
                'transition': transition}
 SOFTWARE = ('mujoco', 'dm-control', 'dm-env', 'numpy', 'torch')  # named in the report
 WALK = suite.WALK_COMMAND

@@ -2,17 +2,16 @@
 
 `agents.learner.sac` computes the same gradients with its backward pass written out by hand,
 and runs them on flat parameters (`agents.learner.flat_adam`), because at the paper's sizes
-autograd's bookkeeping costs twice the arithmetic. `tests/test_sac.py` checks the two equal on
-the same batch and noise. Neither this module's functions nor their results are used in
-training.
+autograd's bookkeeping outweighs the arithmetic (BUILD_NOTES, *The agent*).
+`tests/test_sac.py` checks the two equal on the same batch and noise; `sample` and `f_sym`
+are the plain readings of the actor's draw and of Eq. 7 that the collector's are checked
+against. Nothing here is used in training.
 """
 
 import copy
 import math
 
 import torch
-
-from agents.learner import sac
 
 
 def losses(agent, obs, action, reward, next_obs, discount, seed):
@@ -63,5 +62,5 @@ def sample(actor, obs, generator=None):
 def f_sym(actor, obs, mirror_obs_index, mirror_action_index):
   """Eq. 7 per row of `obs`, −|π(s) − Ψ_a(π(Ψ_o(s)))|², with `actor`'s deterministic actions."""
   with torch.no_grad():
-    rows = sac.with_mirrored(obs, torch.as_tensor(mirror_obs_index))
-    return sac.f_sym_of(actor(rows), mirror_action_index)
+    action, mirrored = actor(obs), actor(obs[:, mirror_obs_index])
+    return -((action - mirrored[:, mirror_action_index])**2).sum(-1)

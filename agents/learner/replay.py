@@ -23,14 +23,14 @@ class Replay:
     # One row per transition, so that a batch is one gather, not one per field (BUILD_NOTES);
     # each field is a view of its columns, reward, discount and last of one.
     self.data = torch.zeros(capacity, 2 * obs_size + action_size + 3)
-    self._columns = []
+    self._columns = {}  # field: its columns of `data`
     start = 0
     for name, width in zip(self.FIELDS, (obs_size, action_size, None, obs_size, None, None)):
       if width is None:  # a scalar field: one column, indexed to 1-D
         columns, width = start, 1
       else:
         columns = slice(start, start + width)
-      self._columns.append(columns)
+      self._columns[name] = columns
       setattr(self, name, self.data[:, columns])
       start += width
     self.size = 0
@@ -51,7 +51,8 @@ class Replay:
     self.size = min(self.size + 1, self.capacity)
 
   def sample(self, batch_size, generator=None):
-    """A uniformly drawn batch: a tuple of tensors in `SAMPLED` order (views of one gather).
+    """A uniformly drawn batch: a tuple of tensors in `SAMPLED` order (with `n_step` = 1,
+    views of one gather).
 
     With `n_step` = n > 1, the reward is the discounted sum of the drawn transition's reward
     and those of up to n − 1 that follow it in its episode (fewer at the episode's end or the
@@ -64,7 +65,7 @@ class Replay:
     index = torch.randint(self.size, (batch_size,), generator=generator)
     rows = self.data[index]
     if self.n_step == 1:
-      return tuple(rows[:, columns] for columns in self._columns[:5])
+      return tuple(rows[:, self._columns[name]] for name in self.SAMPLED)
     return self._n_step(index, rows)
 
   def _n_step(self, index, rows):
@@ -78,7 +79,7 @@ class Replay:
     reward = (self.reward[following] * powers * summed).sum(1)
     final = following[torch.arange(len(index)), steps - 1]
     discount = self.discount[final] * self.gamma ** (steps - 1).to(rows.dtype)
-    obs, action = rows[:, self._columns[0]], rows[:, self._columns[1]]
+    obs, action = rows[:, self._columns['obs']], rows[:, self._columns['action']]
     return obs, action, reward, self.next_obs[final], discount
 
   def state_dict(self):

@@ -6,7 +6,7 @@ import time
 
 # A rate (and so an ETA) is shown once this process has run this long and this many steps since
 # its first step, so that start-up and the first step's wait are not in it.
-RATE_MIN_SECONDS = 10.0
+RATE_MIN_SECONDS = 10.0  # [s]
 RATE_MIN_STEPS = 1000
 
 

@@ -53,19 +53,20 @@ SWEEPS = {
 SETTINGS = 'sweep.json'  # the command's settings, checked on a re-run
 _PR_SET_PDEATHSIG = 1
 
+
 def trials(sweep, seeds, steps=None, extra=None):
   """{trial name: agents.train flags (name: value)} of `sweep` at `seeds`."""
   if sweep not in SWEEPS:
-    raise ValueError(f'unknown sweep {sweep!r}; valid: {sorted(SWEEPS)}')
+    raise SweepSettingsError(f'unknown sweep {sweep!r}; valid: {sorted(SWEEPS)}')
   if not seeds:
-    raise ValueError('no seeds')
+    raise SweepSettingsError('no seeds')
   table = SWEEPS[sweep]
   result = {}
   for condition, condition_flags in table['conditions'].items():
     clash = sorted(set(extra or {}) & ({'seed', 'total_steps'} | set(table['base'])
                                        | set(condition_flags)))
     if clash:
-      raise ValueError(f'--train_flags may not set {clash}: the sweep {sweep!r} sets them '
+      raise SweepSettingsError(f'--train_flags may not set {clash}: the sweep {sweep!r} sets them '
                        f'(condition {condition!r}, or --seeds / --steps)')
     for seed in seeds:
       trial_flags = {**table['base'], **condition_flags, **(extra or {}), 'seed': int(seed)}
@@ -102,6 +103,11 @@ class TrialFailed(RuntimeError):
   """A trial's training exited with an error; Ray retries it, and it resumes."""
 
 
+class SweepSettingsError(ValueError):
+  """A sweep asked for with settings it cannot have: an unknown sweep, no seeds, a flag its
+  table sets, or a folder that holds another sweep."""
+
+
 class SweepFailed(RuntimeError):
   """Some trials failed after all their retries; the others ran to their end."""
 
@@ -133,7 +139,8 @@ def check_settings(out, settings):
     with open(path) as f:
       stored = json.load(f)
     if stored != settings:
-      raise ValueError(f'{out} holds a sweep with other settings ({stored}); use another --out')
+      raise SweepSettingsError(f'{out} holds a sweep with other settings ({stored}); use '
+                               'another --out')
   else:
     summary.write_json(path, settings)
 

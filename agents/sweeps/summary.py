@@ -12,9 +12,10 @@ import os
 import numpy as np
 
 from agents import learning_curve
-from agents.experiments.gate import STAGES
+from agents.experiments.gate import CHECK_STAGES, STAGES
 from agents.records import checkpoint
 from agents.records.atomic import write_atomically
+from biped_suite import suite
 
 SUMMARY = 'summary.md'
 FIGURE = 'fig13.png'
@@ -22,10 +23,6 @@ RESULT = 'result.json'   # a finished trial's marker and summary
 FAILED = 'failed.json'   # a trial whose retries are spent: its last error
 FINAL_EPISODES = 20      # the final return is the mean of the last this many episodes
 CURVE_BINS = 50          # steps bins of a learning curve
-RUN_COMMAND = '2.5'      # eval.csv's ω_v of the run
-# The gate stage of each check that eval.csv's `gate` column names.
-CHECK_STAGES = {'walk': 'steady', 'run': 'steady', 'transition': 'transition',
-                'sweep': 'sweep', 'steps walk': 'steps', 'steps run': 'steps'}
 
 
 def write_json(path, value):
@@ -72,7 +69,8 @@ def stage_reached(verdict):
   if not verdict.startswith('fail: '):
     return None
   names = [check.rsplit(' (', 1)[0] for check in verdict[len('fail: '):].split(', ')]
-  return min((CHECK_STAGES[name] for name in names), key=STAGES.index)
+  stages = [CHECK_STAGES[name] for name in names if name in CHECK_STAGES]
+  return min(stages, key=STAGES.index) if stages else None
 
 
 def gate_progress(evals):
@@ -83,7 +81,8 @@ def gate_progress(evals):
   order = (*STAGES, 'pass')
   reached = [stage_reached(r['gate']) for r in evals if r['omega_v'] == evals[0]['omega_v']]
   reached = [s for s in reached if s is not None]
-  runs = [int(r['step']) for r in evals if r['omega_v'] == RUN_COMMAND and r['fell'] == '0']
+  runs = [int(r['step']) for r in evals
+          if float(r['omega_v']) == suite.RUN_COMMAND and r['fell'] == '0']
   return {'furthest_stage': max(reached, key=order.index) if reached else None,
           'past_steady': sum(s != 'steady' for s in reached),
           'first_run_step': runs[0] if runs else None}
@@ -179,8 +178,10 @@ def plot(out, table, path, states=None):
       ax.axvline(gate['steps'], color='k', ls='--', lw=0.8)
   for ax in axes.flat[len(conditions):]:
     ax.set_visible(False)
-  for ax in axes[-1]:
-    ax.set_xlabel('environment steps')
+  for column in axes.T:  # the lowest panel of each column shown carries the steps axis
+    lowest = [ax for ax in column if ax.get_visible()][-1]
+    lowest.xaxis.set_tick_params(labelbottom=True)
+    lowest.set_xlabel('environment steps')
   for ax in axes[:, 0]:
     ax.set_ylabel('episode return')
   fig.suptitle('Episode return per condition: mean over seeds, band their range; dashed: a '

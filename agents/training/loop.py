@@ -1,6 +1,6 @@
-"""The training loop: SAC on the passive biped with the curriculum of Table 2, one update per
-environment step, with periodic evaluations, the gate, checkpoints and logs (`python -m
-agents.train` runs it).
+"""The training loop: SAC on the passive biped with the curriculum of Table 2, updates beside
+each environment step (one, by default), with periodic evaluations, the gate, checkpoints and
+logs (`python -m agents.train` runs it).
 
 The actor's half of each update runs in a second process while this one computes the
 critics' half (`agents.learner.actor_worker`); the environment may step in another
@@ -272,11 +272,12 @@ class EpisodeStats:
   updates: int = 0
   start: float = dataclasses.field(default_factory=time.time)
 
-  def add(self, reward, next_obs, updated):
+  def add(self, reward, next_obs, updates):
+    """One environment step, its `reward`, its next observation and the updates run with it."""
     self.episode_return += reward
     self.episode_length += 1
     self.abs_x_dot += abs(float(next_obs[biped_suite.X_DOT]))
-    self.updates += int(updated)
+    self.updates += updates
 
   def row(self):
     return dict(episode_return=self.episode_return, episode_length=self.episode_length,
@@ -307,7 +308,8 @@ class Run:
     self.progress = ProgressLine(args.progress_every)
 
   def loop(self):
-    """Steps, updates and logs until the run is `done`: one update per environment step."""
+    """Steps, updates and logs until the run is `done`: --updates_per_step updates per
+    environment step."""
     total, stepper = self.args.total_steps, self.stepper
     self._enter_phase()
     stepper.start_episode(self.step)
@@ -316,7 +318,7 @@ class Run:
       (obs, _, reward, next_obs, discount, last), update = stepper.advance(self.step, total)
       self.step += 1
       metrics = metrics if update is None else update
-      episode.add(reward, next_obs, update is not None)
+      episode.add(reward, next_obs, 0 if update is None else stepper.updates_per_step)
       if last:
         self._log_episode(episode, float(obs[biped_suite.OMEGA_V]), discount, metrics)
         episode = EpisodeStats()

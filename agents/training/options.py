@@ -133,6 +133,8 @@ class RunOptions:
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
     checks.nonnegative('fall_penalty', self.fall_penalty, 'reward units')
     checks.probability('actor_average_rate', self.actor_average_rate)
+    if self.stop_at_gate and not self.gate:
+      raise ValueError('stop_at_gate ends a run at its first gate pass: it needs the gate')
     for name in ('n_step', 'updates_per_step'):
       value = getattr(self, name)
       if not (isinstance(value, int) and value >= 1):
