@@ -72,7 +72,8 @@ class Replay:
     offsets = torch.arange(self.n_step)
     ahead = (self.cursor - 1 - index) % self.capacity  # transitions after each, to the newest
     following = (index[:, None] + offsets) % self.capacity  # (batch, n)
-    ended_before = torch.cumsum(self.last[following], 1) - self.last[following]
+    ends = self.last[following]
+    ended_before = torch.cumsum(ends, 1) - ends
     summed = (offsets <= ahead[:, None]) & (ended_before == 0)  # contiguous from offset 0
     steps = summed.sum(1)  # m >= 1
     powers = self.gamma ** offsets.to(rows.dtype)
