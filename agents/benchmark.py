@@ -6,6 +6,11 @@ layers of 100, batch 256), the same for stable-baselines3's SAC with identical s
 (one environment step + one update per step) in each layout of its second processes (the
 collector's and the actor worker's, `--collector` and `--actor_gradients`), and the ratios;
 also the collector's cost per control step and a replay draw from a full 1M buffer.
+These are the paper's SAC (`--recipe=paper`). For the default recipe it prints the update
+alone (with its mirror loss and averaged actor) against training in LP3, and so the share of
+training's wall time spent outside the updates. `--run=DIR` reads instead a run's own logs:
+the pauses at its evaluations (the 10 s episodes, the gate, the checkpoint) and their share of
+its wall time.
 stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
 better one is the baseline. `--threads` (of agents.train) sets torch threads for the rest;
 glibc's malloc keeps freed memory (`agents.learner.malloc`) for all, as in training.
@@ -18,8 +23,9 @@ import time
 
 import numpy as np
 import torch
-from absl import app, flags
+from absl import flags
 
+from agents import command_line
 from agents.learner import malloc
 from agents.learner.actor_worker import ActorWorker, Updates
 from agents.learner.replay import Replay
@@ -30,15 +36,18 @@ from biped_suite import ACTION_SIZE, OBSERVATION_SIZE, curriculum
 
 _UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
 _TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
+_RUN = flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses '
+                           'from log.csv and eval.csv, and measure nothing.')
 
 OBS, ACT, HIDDEN, BATCH = OBSERVATION_SIZE, ACTION_SIZE, Config.hidden, Config.batch_size
 
 
-def this_agent_rate(updates, with_worker):
-  """Updates/s of `agents.learner.sac.SAC` on random batches, with an `ActorWorker` process when
-  `with_worker`. Back-to-back updates leave nothing to overlap, so this side mostly claims
-  the TD target and the worker computes the actor's gradients only."""
-  agent = SAC(OBS, ACT)
+def this_agent_rate(updates, with_worker, agent=None):
+  """Updates/s of `agent` (default: the paper's `agents.learner.sac.SAC`) on random batches,
+  with an `ActorWorker` process when `with_worker`. Back-to-back updates leave nothing to
+  overlap, so this side mostly claims the TD target and the worker computes the actor's
+  gradients only."""
+  agent = SAC(OBS, ACT) if agent is None else agent
   runner = Updates(agent, ActorWorker(agent) if with_worker else None)
   try:
     return _updates_per_s(runner, updates)
@@ -123,10 +132,18 @@ def stable_baselines3_rates(updates, thread_counts):
   return rates
 
 
-def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
+def recipe_agent():
+  """The default recipe's learner as it updates in LP3: its mirror loss at LP3's ω_s."""
+  agent = loop.build_agent(options.RunOptions())
+  agent.symmetry_loss_weight = curriculum.PAPER.phases[-1].weights.omega_s
+  return agent
+
+
+def end_to_end_rate(steps, collector, actor_gradients, lp3=False, recipe='paper'):
   """Environment steps/s of `agents.train` (one update per step) with its flags `collector`
-  and `actor_gradients` ('inline' or 'process'), from its own log's clock; in LP1 (no f_sym),
-  or with `lp3` in LP3 alone (f_sym in every reward, ω_v up to 2.5).
+  and `actor_gradients` ('inline' or 'process') and `recipe`'s options, from its own log's
+  clock; in LP1 (no f_sym), or with `lp3` in LP3 alone (f_sym in the paper's reward, ω_v up
+  to 2.5).
 
   Measured between the first and the last episode that end after learning has started, so
   start-up, the random-action warm-up and compilation of the model are left out.
@@ -134,10 +151,11 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
   warmup = 1000
   with tempfile.TemporaryDirectory() as workdir:
     loop.train(options.RunOptions(**{
-        **options.PAPER, 'workdir': workdir, 'total_steps': warmup + steps,
+        **options.RECIPES[recipe], 'phase_ends': (), 'workdir': workdir, 'total_steps': warmup + steps,
         'learning_starts': warmup, 'eval_every': 10**9, 'checkpoint_every': 10**9,
         'replay_size': 50_000, 'progress_every': 10**9, 'collector': collector,
-        'actor_gradients': actor_gradients, 'without_lp1': lp3, 'without_lp2': lp3}))
+        'actor_gradients': actor_gradients, 'without_lp1': lp3, 'without_lp2': lp3,
+        'gate': False}))
     with open(os.path.join(workdir, 'log.csv')) as f:
       rows = [r for r in csv.DictReader(f) if int(r['step']) - int(r['episode_length']) > warmup]
   if len(rows) < 2:
@@ -146,8 +164,43 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False):
   return (int(last['step']) - int(first['step'])) / (float(last['wall_s']) - float(first['wall_s']))
 
 
+def evaluation_pauses(workdir):
+  """(pauses, wall_s) of a training run in `workdir`: the seconds that each evaluation in
+  eval.csv added to log.csv's clock, and the run's wall seconds. A pause is the wall time of
+  the episode after the evaluation less that episode's steps at the rate of the 20 episodes
+  before it."""
+  for name in ('log.csv', 'eval.csv'):
+    if not os.path.isfile(os.path.join(workdir, name)):
+      raise ValueError(f'{workdir} has no {name}: pass a training work folder')
+  with open(os.path.join(workdir, 'log.csv')) as f:
+    rows = [(int(r['step']), float(r['wall_s'])) for r in csv.DictReader(f)]
+  with open(os.path.join(workdir, 'eval.csv')) as f:
+    evaluated = {int(r['step']) for r in csv.DictReader(f)}
+  if not rows:
+    raise ValueError(f'{workdir}/log.csv has no episodes')
+  pauses = []
+  for i in range(20, len(rows) - 1):
+    step, wall = rows[i]
+    if step in evaluated:
+      rate = (step - rows[i - 20][0]) / (wall - rows[i - 20][1])
+      pauses.append(rows[i + 1][1] - wall - (rows[i + 1][0] - step) / rate)
+  return pauses, rows[-1][1]
+
+
+def print_evaluation_pauses(workdir):
+  pauses, wall_s = evaluation_pauses(workdir)
+  if not pauses:
+    raise ValueError(f'{workdir} has no evaluation with 20 episodes before it and one after')
+  print(f'{workdir}: {len(pauses)} evaluations paused training for {sum(pauses):.0f} s of '
+        f'{wall_s:.0f} s ({sum(pauses) / wall_s:.1%}); median {np.median(pauses):.1f} s, '
+        f'longest {max(pauses):.1f} s, last {pauses[-1]:.1f} s')
+
+
 def main(argv):
   del argv
+  if _RUN.value:
+    print_evaluation_pauses(_RUN.value)
+    return
   torch.set_num_threads(flags.FLAGS.threads)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
   ours = this_agent_rate(_UPDATES.value, with_worker=False)
@@ -163,6 +216,9 @@ def main(argv):
       'both processes': ('process', 'process')}
   rates = {name: end_to_end_rate(_TRAIN_STEPS.value, *layout) for name, layout in layouts.items()}
   lp3_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True)
+  recipe_updates = this_agent_rate(_UPDATES.value, with_worker=True, agent=recipe_agent())
+  recipe_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True,
+                                recipe='default')
   print(f'torch threads: {flags.FLAGS.threads}')
   print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
@@ -184,7 +240,11 @@ def main(argv):
         f'10M steps in {1e7 / lp3_rate / 3600:.1f} h)')
   for name in ('all inline', 'collector process'):
     print(f'ratio actor worker / {name + ":":18s} {rates["actor worker"] / rates[name]:.2f}')
+  print(f'default recipe, update: {recipe_updates:8.1f} updates/s ({1e3 / recipe_updates:.2f} '
+        'ms/update, actor worker, mirror loss and averaged actor)')
+  print(f'default recipe, LP3:    {recipe_rate:8.1f} steps/s; outside the updates: '
+        f'{1 - recipe_rate / recipe_updates:.0%} of the wall time between evaluations')
 
 
 if __name__ == '__main__':
-  app.run(main)
+  command_line.run(main, 'agents.benchmark', user_errors=(ValueError,))

@@ -11,10 +11,12 @@ import time
 
 import pytest
 import torch
+from absl import flags
 
 from agents import train
 from agents.records import checkpoint
 from agents.sweeps import ray_sweep, summary
+from agents.training import loop, options
 
 pytest.importorskip('ray')
 
@@ -32,9 +34,19 @@ def test_the_shipped_tables_give_valid_training_flags():
   assert '--nonormalise' in ray_sweep.command('/w', ablations['B-seed0'])
   assert '--fixed_omega_v_range=0,2.5' in ray_sweep.command('/w', ablations['C-seed0'])
   for name in ray_sweep.SWEEPS:
-    for trial_flags in ray_sweep.trials(name, [0]).values():
+    for trial, trial_flags in ray_sweep.trials(name, [0], steps=600_000).items():
       for flag in trial_flags:
         assert flag in train.FLAGS, f'{name}: agents.train has no --{flag}'
+      # Its command line parses into options whose curriculum builds.
+      flag_values = flags.FlagValues()
+      options.define_flags(flag_values)
+      flag_values(ray_sweep.command('/w', trial_flags)[2:])
+      loop.build_curriculum(options.from_flags(flag_values))
+  screens = ray_sweep.trials('time_to_gate', [0], steps=600_000)
+  flag_values = flags.FlagValues()
+  options.define_flags(flag_values)
+  flag_values(ray_sweep.command('/w', screens['flat_ground-seed0'])[2:])
+  assert options.from_flags(flag_values).step_height_range == ()
   with pytest.raises(ValueError, match='unknown sweep'):
     ray_sweep.trials('nope', [0])
   with pytest.raises(ValueError, match=r"may not set \['normalise'\]"):

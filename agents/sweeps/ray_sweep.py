@@ -30,6 +30,8 @@ SWEEPS = {
         'n_step_3': {'n_step': 3},
         'autotune': {'autotune': True},
         'updates_per_step_2': {'updates_per_step': 2},
+        'lp3_from_60k': {'phase_ends': '30000,60000'},
+        'flat_ground': {'step_height_range': ''},
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.

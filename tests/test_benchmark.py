@@ -1,0 +1,57 @@
+"""The benchmark's reading of a run's own logs: the pauses at its evaluations."""
+
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+from agents import benchmark
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def write_run(folder, pause_at, pause_s, episodes=40, steps_per_episode=100, rate=200.0):
+  """log.csv of `episodes` episodes at `rate` steps/s, where the episode after the one that
+  ends at step `pause_at` starts `pause_s` late; eval.csv evaluates at `pause_at`."""
+  wall, rows = 0.0, []
+  for episode in range(1, episodes + 1):
+    step = episode * steps_per_episode
+    wall += steps_per_episode / rate + (pause_s if step - steps_per_episode == pause_at else 0)
+    rows.append(dict(step=step, wall_s=wall))
+  with open(os.path.join(folder, 'log.csv'), 'w', newline='') as f:
+    writer = csv.DictWriter(f, ['step', 'wall_s'])
+    writer.writeheader()
+    writer.writerows(rows)
+  with open(os.path.join(folder, 'eval.csv'), 'w', newline='') as f:
+    writer = csv.DictWriter(f, ['step', 'omega_v'])
+    writer.writeheader()
+    writer.writerows([dict(step=pause_at, omega_v=w) for w in (0.0, 1.0, 2.5)])
+  return wall
+
+
+def test_an_evaluation_pause_is_the_extra_time_of_the_next_episode(tmp_path):
+  wall = write_run(tmp_path, pause_at=3000, pause_s=12.5)
+  pauses, wall_s = benchmark.evaluation_pauses(str(tmp_path))
+  assert pauses == [pytest.approx(12.5)]
+  assert wall_s == pytest.approx(wall)
+
+
+def test_evaluations_without_20_episodes_before_them_are_not_measured(tmp_path):
+  write_run(tmp_path, pause_at=1000, pause_s=12.5)
+  assert benchmark.evaluation_pauses(str(tmp_path))[0] == []
+
+
+def test_the_binary_reports_a_run_and_refuses_a_folder_without_logs(tmp_path):
+  write_run(tmp_path, pause_at=3000, pause_s=12.5)
+  command = [sys.executable, '-m', 'agents.benchmark']
+  done = subprocess.run(command + [f'--run={tmp_path}'], cwd=ROOT, capture_output=True,
+                        text=True, check=True)
+  assert '1 evaluations paused training for 12 s' in done.stdout
+  empty = tmp_path / 'empty'
+  empty.mkdir()
+  done = subprocess.run(command + [f'--run={empty}'], cwd=ROOT, capture_output=True, text=True)
+  assert done.returncode == 2
+  assert done.stderr.strip() == (f'agents.benchmark: {empty} has no log.csv: pass a training '
+                                 'work folder')
