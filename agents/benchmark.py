@@ -151,7 +151,8 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False, recipe='paper'
   warmup = 1000
   with tempfile.TemporaryDirectory() as workdir:
     loop.train(options.RunOptions(**{
-        **options.RECIPES[recipe], 'phase_ends': (), 'workdir': workdir, 'total_steps': warmup + steps,
+        **options.RECIPES[recipe], 'phase_ends': (), 'workdir': workdir,
+        'total_steps': warmup + steps,
         'learning_starts': warmup, 'eval_every': 10**9, 'checkpoint_every': 10**9,
         'replay_size': 50_000, 'progress_every': 10**9, 'collector': collector,
         'actor_gradients': actor_gradients, 'without_lp1': lp3, 'without_lp2': lp3,

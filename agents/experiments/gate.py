@@ -202,6 +202,12 @@ def judge(rows):
 def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
   """(checks, passed) of the policy file at `policy_path` over `stages`; with `stop_early`,
   the stages after the first that fails are not run (and the gate fails)."""
+  checks, passed, _ = evaluate_rows(policy_path, workers, stages, stop_early)
+  return checks, passed
+
+
+def evaluate_rows(policy_path, workers=2, stages=STAGES, stop_early=False):
+  """`evaluate`, and the trials' rows it judged (see `outcome`)."""
   if not stages:
     raise ValueError(f'no gate stages; valid: {STAGES}')
   with trial_runner.TrialRunner(policy_path, workers) as runner:
@@ -212,8 +218,8 @@ def evaluate(policy_path, workers=2, stages=STAGES, stop_early=False):
       rows += [outcome(row, trace) for row, trace in results]
       checks = judge(rows)
       if stop_early and not all(c.passed for c in checks):
-        return checks, False
-  return checks, all(c.passed for c in checks)
+        return checks, False, rows
+  return checks, all(c.passed for c in checks), rows
 
 
 def evaluate_actor(actor, config, workers=2, stages=STAGES, stop_early=False, folder=None):

@@ -1,5 +1,6 @@
 """Atomic file writes: a killed process leaves either the old file or the new one, whole."""
 
+import json
 import os
 import tempfile
 
@@ -19,3 +20,11 @@ def write_atomically(path, write):
   except BaseException:
     os.unlink(tmp)
     raise
+
+
+def write_json(path, value):
+  """`value` as indented JSON at `path`, atomically."""
+  def write(tmp):
+    with open(tmp, 'w') as f:
+      json.dump(value, f, indent=2)
+  write_atomically(path, write)

@@ -15,7 +15,8 @@ import signal
 import subprocess
 import sys
 
-from agents.sweeps import summary
+from agents.records import atomic
+from agents.sweeps import findings, summary
 from agents.sweeps.summary import FAILED, RESULT
 from agents.training import options
 
@@ -35,7 +36,9 @@ SWEEPS = {
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.
-    'ablations': {'base': {'curriculum': 'scaled'}, 'conditions': {
+    # Each trial ends with one full gate run on its final policy, for its outcome in the
+    # paper's terms (agents.sweeps.findings).
+    'ablations': {'base': {'curriculum': 'scaled'}, 'final_gate': True, 'conditions': {
         'A': {},
         'B': {'normalise': False},
         'C': {'fixed_omega_v_range': '0,2.5'},
@@ -114,22 +117,28 @@ class SweepFailed(RuntimeError):
   """Some trials failed after all their retries; the others ran to their end."""
 
 
-def run_trial(workdir, trial_flags):
-  """Runs one trial to its end (or finds it finished) and returns its result."""
+def run_trial(workdir, trial_flags, final_gate=False, workers=2):
+  """Runs one trial to its end (or finds it finished), then with `final_gate` the full gate on
+  its final policy (`findings.run_final_gate`, on `workers` processes) unless it has run, and
+  returns its result."""
   done = os.path.join(workdir, RESULT)
-  if os.path.exists(done):
+  gated = not final_gate or os.path.exists(os.path.join(workdir, findings.FINAL_GATE))
+  if os.path.exists(done) and gated:
     with open(done) as f:
       return json.load(f)
-  os.makedirs(workdir, exist_ok=True)
-  if os.path.exists(os.path.join(workdir, FAILED)):
-    os.remove(os.path.join(workdir, FAILED))  # a re-run tries it again
-  with open(os.path.join(workdir, 'train.log'), 'a') as log:
-    code = subprocess.run(command(workdir, trial_flags), stdout=log, stderr=subprocess.STDOUT,
-                          preexec_fn=_die_with(os.getpid()), check=False).returncode
-  if code != 0:
-    raise TrialFailed(f'{workdir}: agents.train exited with {code} (train.log)')
+  if not os.path.exists(done):
+    os.makedirs(workdir, exist_ok=True)
+    if os.path.exists(os.path.join(workdir, FAILED)):
+      os.remove(os.path.join(workdir, FAILED))  # a re-run tries it again
+    with open(os.path.join(workdir, 'train.log'), 'a') as log:
+      code = subprocess.run(command(workdir, trial_flags), stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=_die_with(os.getpid()), check=False).returncode
+    if code != 0:
+      raise TrialFailed(f'{workdir}: agents.train exited with {code} (train.log)')
+  if not gated:
+    findings.run_final_gate(workdir, workers)
   result = summary.trial_result(workdir)
-  summary.write_json(done, result)
+  atomic.write_json(done, result)
   return result
 
 
@@ -144,7 +153,7 @@ def check_settings(out, settings):
       raise SweepSettingsError(f'{out} holds a sweep with other settings ({stored}); use '
                                'another --out')
   else:
-    summary.write_json(path, settings)
+    atomic.write_json(path, settings)
 
 
 def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_trial=2,
@@ -165,7 +174,9 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
   try:
     remote = ray.remote(num_cpus=cpus_per_trial, max_retries=retries,
                         retry_exceptions=[TrialFailed])(run_trial)
-    pending = {remote.remote(os.path.join(out, name), trial_flags): name
+    final_gate = SWEEPS[sweep].get('final_gate', False)
+    workers = max(1, int(cpus_per_trial))
+    pending = {remote.remote(os.path.join(out, name), trial_flags, final_gate, workers): name
                for name, trial_flags in table.items()}
     results, failed = {}, {}
     while pending:
@@ -176,7 +187,7 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
           results[name] = ray.get(ref)
         except ray.exceptions.RayError as e:  # its retries are spent, or Ray gave it up
           failed[name] = str(e).strip().splitlines()[-1]
-          summary.write_json(os.path.join(out, name, FAILED), {'error': failed[name]})
+          atomic.write_json(os.path.join(out, name, FAILED), {'error': failed[name]})
       states = summary.snapshot(out, table)
       summary.write_summary(out, table, states)
       print(summary.progress_lines(table, states), flush=True)

@@ -15,6 +15,7 @@ from agents import learning_curve
 from agents.experiments.gate import CHECK_STAGES, STAGES
 from agents.records import checkpoint
 from agents.records.atomic import write_atomically
+from agents.sweeps import findings
 from biped_suite import suite
 
 SUMMARY = 'summary.md'
@@ -23,13 +24,6 @@ RESULT = 'result.json'   # a finished trial's marker and summary
 FAILED = 'failed.json'   # a trial whose retries are spent: its last error
 FINAL_EPISODES = 20      # the final return is the mean of the last this many episodes
 CURVE_BINS = 50          # steps bins of a learning curve
-
-
-def write_json(path, value):
-  def write(tmp):
-    with open(tmp, 'w') as f:
-      json.dump(value, f, indent=2)
-  write_atomically(path, write)
 
 
 def _rows(workdir, name):
@@ -58,6 +52,11 @@ def trial_result(workdir):
   if os.path.exists(best):
     with open(best) as f:
       result.update(gate=True, time_to_gate=json.load(f).get('time_to_gate'))
+  final = os.path.join(workdir, findings.FINAL_GATE)
+  if os.path.exists(final):  # Fig. 13's sweep: the trial's outcome in the paper's terms
+    with open(final) as f:
+      result['outcome'] = findings.trial_outcome(json.load(f), episodes, evals,
+                                                 result['time_to_gate'])
   return result
 
 
@@ -88,10 +87,6 @@ def gate_progress(evals):
           'first_run_step': runs[0] if runs else None}
 
 
-def _condition(name):
-  return name.rsplit('-seed', 1)[0]
-
-
 def snapshot(out, table):
   """{trial name: (its `trial_result`, its state: done, failed, running or pending)} of every
   trial of `table` ({name: flags}) under `out`, read once for the summary and the progress."""
@@ -117,7 +112,7 @@ def summary_lines(table, states):
     distances = ' / '.join(f'{v:.1f}' for v in r['distances'].values()) or '–'
     final = f'{r["final_return"]:.1f}' if r['final_return'] is not None else '–'
     first_run = f'{r["first_run_step"]:,}' if r['first_run_step'] is not None else '–'
-    lines.append(f'| {_condition(name)} | {trial_flags["seed"]} | {r["steps"]:,} | '
+    lines.append(f'| {findings.condition_of(name)} | {trial_flags["seed"]} | {r["steps"]:,} | '
                  f'{r["wall_s"] / 60:.0f} min | {"pass" if r["gate"] else "–"} | {to_gate} | '
                  f'{r["furthest_stage"] or "–"} | {r["past_steady"]} | {first_run} | '
                  f'{final} | {distances} | {state} |')
@@ -159,7 +154,7 @@ def plot(out, table, path, states=None):
   states = snapshot(out, table) if states is None else states
   conditions = {}
   for name in table:
-    conditions.setdefault(_condition(name), []).append(name)
+    conditions.setdefault(findings.condition_of(name), []).append(name)
   columns = min(3, len(conditions))
   rows = -(-len(conditions) // columns)
   fig, axes = plt.subplots(rows, columns, figsize=(4 * columns, 3 * rows), sharex=True,
@@ -195,8 +190,12 @@ def write_summary(out, table, states=None):
   """Writes `summary.md` and `fig13.png` into `out` (from `states`, a `snapshot`, else a new
   one); returns the summary's text."""
   states = snapshot(out, table) if states is None else states
-  text = '\n'.join([f'# Sweep in `{os.path.basename(out)}`', ''] + summary_lines(table, states)
-                   + ['', f'Learning curves: {FIGURE}.', ''])
+  lines = [f'# Sweep in `{os.path.basename(out)}`', ''] + summary_lines(table, states)
+  lines += ['', f'Learning curves: {FIGURE}.', '']
+  if findings.applies({findings.condition_of(name) for name in table}):
+    lines += findings.findings_lines(table, {name: states[name][0].get('outcome')
+                                             for name in table}) + ['']
+  text = '\n'.join(lines)
   def write(tmp):
     with open(tmp, 'w') as f:
       f.write(text)
