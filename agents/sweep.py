@@ -13,7 +13,7 @@ in its own folder `OUT/<condition>-seed<k>/`, with the same checkpoints, gate an
 last checkpoint. A finished trial leaves `result.json`; running the same command again runs
 only the unfinished trials. `OUT` is plain storage: local, or shared (NFS) on a cluster.
 Results: `OUT/summary.md` and `OUT/fig13.png` (`agents.sweeps.summary`), refreshed as trials
-finish.
+finish and every 10 minutes.
 """
 
 import os

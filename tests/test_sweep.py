@@ -74,10 +74,16 @@ def training_processes(workdir):
   return found
 
 
-def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypatch):
+def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypatch, capsys):
   tiny_sweep(monkeypatch, {'plain': {}, 'B': {'normalise': False}})
+  start = time.monotonic()
   results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0)
+  took = time.monotonic() - start
   assert sorted(results) == ['B-seed0', 'plain-seed0']
+  # The progress (and the summary) is refreshed once at the start and as each trial ends, not
+  # at every poll.
+  refreshes = capsys.readouterr().out.count('[sweep] plain-seed0:')
+  assert refreshes <= 3 < took, (refreshes, took)
   assert all(r['steps'] == 400 and len(r['distances']) == 3 for r in results.values())
   summary = (tmp_path / 'summary.md').read_text()
   assert summary.count('| done |') == 2 and '| B | 0 | 400 |' in summary

@@ -5,7 +5,7 @@ one seed, run as the training binary itself (`python -m agents.train --resume`) 
 folder `OUT/<condition>-seed<k>/`. Ray schedules the trials, as many at once as the CPUs allow,
 and retries a trial whose process dies; it then resumes from its last checkpoint. A finished
 trial leaves `result.json`. Results: `OUT/summary.md` and `OUT/fig13.png`
-(`agents.sweeps.summary`), refreshed as trials finish.
+(`agents.sweeps.summary`), refreshed as trials finish and every 10 minutes.
 """
 
 import ctypes
@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 from agents.records import atomic
 from agents.sweeps import findings, summary
@@ -157,10 +158,12 @@ def check_settings(out, settings):
 
 
 def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_trial=2,
-              retries=3, poll=30.0):
+              retries=3, poll=30.0, refresh=600.0):
   """Runs every unfinished trial of `sweep` on Ray; returns {trial name: result}. A trial
   that fails after its retries is marked `failed.json` and the others go on; then
-  `SweepFailed` names the failed ones."""
+  `SweepFailed` names the failed ones. The summary and the progress lines are rewritten when a
+  trial ends and every `refresh` seconds between (reading every trial's logs and drawing the
+  figure takes CPU from the trials)."""
   import ray  # pylint: disable=import-outside-toplevel  (the optional extra)
   out = os.path.abspath(out)
   table = trials(sweep, seeds, steps, extra)
@@ -179,6 +182,7 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
     pending = {remote.remote(os.path.join(out, name), trial_flags, final_gate, workers): name
                for name, trial_flags in table.items()}
     results, failed = {}, {}
+    refreshed = None
     while pending:
       ready, _ = ray.wait(list(pending), timeout=poll)
       for ref in ready:
@@ -188,9 +192,11 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
         except ray.exceptions.RayError as e:  # its retries are spent, or Ray gave it up
           failed[name] = str(e).strip().splitlines()[-1]
           atomic.write_json(os.path.join(out, name, FAILED), {'error': failed[name]})
-      states = summary.snapshot(out, table)
-      summary.write_summary(out, table, states)
-      print(summary.progress_lines(table, states), flush=True)
+      if ready or refreshed is None or time.monotonic() - refreshed >= refresh:
+        states = summary.snapshot(out, table)
+        summary.write_summary(out, table, states)
+        print(summary.progress_lines(table, states), flush=True)
+        refreshed = time.monotonic()
   finally:
     ray.shutdown()
   if failed:
