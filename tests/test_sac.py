@@ -36,12 +36,13 @@ def gradients(agent, obs, action, reward, next_obs, discount):
                          omega_s)
 
 
-@pytest.mark.parametrize('symmetry_loss_weight, clamped', [(0.0, False), (0.15, False),
-                                                          (0.0, True), (0.15, True)])
-def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
+@pytest.mark.parametrize('symmetry_loss_weight, clamped, layer_norm', [
+    (0.0, False, False), (0.15, False, False), (0.0, True, False), (0.15, True, False),
+    (0.15, False, True)])
+def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped, layer_norm):
   torch.manual_seed(0)
-  agent = SAC(OBS, ACT, Config(alpha=0.3, gamma=0.9,
-                               symmetry_loss_weight=symmetry_loss_weight), mirror=MIRROR)
+  agent = SAC(OBS, ACT, Config(alpha=0.3, gamma=0.9, symmetry_loss_weight=symmetry_loss_weight,
+                               critic_layer_norm=layer_norm), mirror=MIRROR)
   for _ in range(3):  # move off the initial weights
     agent.update(*batch(seed=5))
   if clamped:  # log σ of a_r far above LOG_STD_MAX: its clamp passes no gradient
@@ -55,6 +56,21 @@ def test_hand_written_gradients_match_autograd(symmetry_loss_weight, clamped):
   torch.testing.assert_close(q, expected[2].detach())
   torch.testing.assert_close(log_prob, expected[3].detach(), rtol=1e-5, atol=1e-5)
   torch.testing.assert_close(agent.params.grad, expected[4], rtol=1e-4, atol=1e-6)
+
+
+def test_a_layer_normed_critic_is_torchs_layer_norm_before_each_hidden_relu():
+  torch.manual_seed(0)
+  critic = sac.TwinQ(OBS, ACT, 8, layer_norm=True)
+  inputs = torch.randn(5, OBS + ACT)
+  for k in range(2):  # each of the twins, with torch's own modules
+    x = inputs
+    for i, (w, b) in enumerate(critic.layers):
+      x = x @ w[k] + b[k]
+      if i < len(critic.layers) - 1:
+        x = torch.relu(torch.nn.functional.layer_norm(x, x.shape[-1:], eps=sac.LAYER_NORM_EPS))
+    torch.testing.assert_close(critic(inputs[:, :OBS], inputs[:, OBS:])[k], x.squeeze(-1))
+  plain = sac.TwinQ(OBS, ACT, 8)
+  assert [p.shape for p in plain.parameters()] == [p.shape for p in critic.parameters()]
 
 
 def test_adam_matches_torch_adam_per_section():

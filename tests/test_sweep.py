@@ -97,6 +97,19 @@ def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypa
     ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=500)
 
 
+def test_a_sweep_resumes_after_an_option_is_added_only_at_its_paper_value(tmp_path):
+  defaults = options.RunOptions().recorded()
+  settings = {'sweep': 'seeds', 'seeds': [0], 'steps': None, 'train_flags': {},
+              'defaults': defaults}
+  ray_sweep.check_settings(str(tmp_path), {**settings, 'defaults': {
+      k: v for k, v in defaults.items() if k != 'n_step'}})  # stored before n_step existed
+  ray_sweep.check_settings(str(tmp_path), settings)  # n_step = 1, the paper's: the same sweep
+  with pytest.raises(ValueError, match='other settings'):
+    ray_sweep.check_settings(str(tmp_path), {**settings, 'defaults': {**defaults, 'n_step': 3}})
+  with pytest.raises(ValueError, match='other settings'):
+    ray_sweep.check_settings(str(tmp_path), {**settings, 'steps': 1000})
+
+
 def test_a_failing_trial_is_marked_and_the_others_run_to_their_end(tmp_path, monkeypatch):
   tiny_sweep(monkeypatch, {'good': {}, 'bad': {'hip_spring': 'nonsense'}})
   with pytest.raises(ray_sweep.SweepFailed, match='1 of 2 trials failed: bad-seed0'):

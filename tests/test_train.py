@@ -485,22 +485,25 @@ def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
   assert [p['omega_v_range'] for p in config['phases']] == [[0.5, 1.0], [0.5, 1.0], [0.0, 2.93]]
 
 
-@pytest.mark.parametrize('actor_gradients, symmetry, updates_per_step, n_step', [
-    ('inline', 'reward', 1, 1), ('process', 'reward', 1, 1), ('process', 'loss', 1, 1),
-    ('process', 'loss', 2, 3)])
-def test_the_loop_is_plain_sac(tmp_path, actor_gradients, symmetry, updates_per_step, n_step):
+@pytest.mark.parametrize('actor_gradients, symmetry, updates_per_step, n_step, layer_norm', [
+    ('inline', 'reward', 1, 1, False), ('process', 'reward', 1, 1, False),
+    ('process', 'loss', 1, 1, False), ('process', 'loss', 2, 3, False),
+    ('process', 'loss', 1, 1, True)])
+def test_the_loop_is_plain_sac(tmp_path, actor_gradients, symmetry, updates_per_step, n_step,
+                               layer_norm):
   """The overlapped loop (the next step during the update, the next batch drawn while the
   worker finishes) gives what the plain loop written here gives: step, add, sample, update
   (`updates_per_step` times), with the action of step t + 1 from the actor before the step's
   last update, and ω_s of the mirror loss set at the episode end where a phase begins."""
   total, starts = 400, FAST['learning_starts']
   run = dict(total_steps=total, symmetry=symmetry, curriculum='scaled',
-             updates_per_step=updates_per_step, n_step=n_step)
+             updates_per_step=updates_per_step, n_step=n_step, critic_layer_norm=layer_norm)
   trained = run_in_process(tmp_path, actor_gradients=actor_gradients, **run)
 
   args = options.RunOptions(**{**FAST, **run})
   torch.manual_seed(0)
-  agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, Config(),
+  agent = SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE,
+              Config(critic_layer_norm=layer_norm),
               mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                       biped_suite.observation.MIRROR_ACTION_PERMUTATION))
   replay = Replay(FAST['replay_size'], biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE,

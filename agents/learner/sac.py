@@ -44,6 +44,7 @@ class Config:
   batch_size: int = 256
   symmetry_loss_weight: float = 0.0  # initial ω_s of the actor mirror loss; 0 leaves it out
   actor_average_rate: float = 0.0    # Polyak rate of the evaluated actor; 0: the actor itself
+  critic_layer_norm: bool = False    # normalise each hidden layer of the critics (`TwinQ`)
 
 
 class Actor(nn.Module):
@@ -96,11 +97,29 @@ def log_one_minus_tanh_squared(u):
   return 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))
 
 
-class TwinQ(nn.Module):
-  """Two Q(s, a) networks evaluated together: weights are stacked along a leading axis of 2."""
+LAYER_NORM_EPS = 1e-5  # as torch.nn.LayerNorm's
 
-  def __init__(self, obs_size, action_size, hidden):
+
+class Activations(list):
+  """A critic's forward pass, [inputs, hidden 1, hidden 2, Q], and with layer norms their
+  (x̂, 1/σ) per hidden layer in `norms`, for the backward pass."""
+
+  def __init__(self, first):
+    super().__init__([first])
+    self.norms = []
+
+
+class TwinQ(nn.Module):
+  """Two Q(s, a) networks evaluated together: weights are stacked along a leading axis of 2.
+
+  With `layer_norm`, each hidden layer's pre-activations are normalised over its units before
+  the ReLU (layer normalisation without a gain or bias, Ba et al. 2016, as critics of RLPD and
+  SimBa use it), so no parameter is added.
+  """
+
+  def __init__(self, obs_size, action_size, hidden, layer_norm=False):
     super().__init__()
+    self.layer_norm = layer_norm
     sizes = [obs_size + action_size, hidden, hidden, 1]
     self.weights = nn.ParameterList()
     self.biases = nn.ParameterList()
@@ -117,13 +136,21 @@ class TwinQ(nn.Module):
 
   def activations(self, inputs):
     """[inputs (2, B, in), hidden 1, hidden 2, Q (2, B, 1)] for (B, in) `inputs` = [obs, action],
-    kept for the backward pass."""
+    kept for the backward pass (`Activations`)."""
     x = inputs.expand(len(self.layers[0][0]), -1, -1)
-    out = [x]
+    out = Activations(x)
     last = len(self.layers) - 1
     for i, (w, b) in enumerate(self.layers):
       x = torch.baddbmm(b, x, w)
-      out.append(x.relu_() if i < last else x)
+      if i < last and self.layer_norm:
+        variance, mean = torch.var_mean(x, dim=-1, keepdim=True, correction=0)
+        inverse_std = (variance + LAYER_NORM_EPS).rsqrt()
+        x = (x - mean) * inverse_std
+        out.norms.append((x, inverse_std))
+        x = x.relu()  # not in place: x̂ is kept
+      elif i < last:
+        x = x.relu_()
+      out.append(x)
     return out
 
   def backward(self, activations, grad_q, grads=None, input_columns=None):
@@ -146,6 +173,10 @@ class TwinQ(nn.Module):
       upstream = (upstream * w.transpose(1, 2) if w.shape[-1] == 1
                   else torch.bmm(upstream, w.transpose(1, 2)))
       relu_backward_(upstream, below)
+      if self.layer_norm:  # d/dz of x̂ = (z − mean z)/σ: (g − mean g − x̂·mean(g·x̂))/σ
+        normalised, inverse_std = activations.norms[i - 1]
+        upstream = inverse_std * (upstream - upstream.mean(-1, keepdim=True)
+                                  - normalised * (upstream * normalised).mean(-1, keepdim=True))
     if input_columns is not None:
       return torch.bmm(upstream, self.layers[0][0][:, input_columns].transpose(1, 2)).sum(0)
     return None
@@ -173,8 +204,8 @@ class SAC:
       raise ValueError('the symmetry loss needs the mirror permutations')
     self.config = config
     self.actor = Actor(obs_size, action_size, config.hidden)
-    self.critic = TwinQ(obs_size, action_size, config.hidden)
-    self.critic_target = TwinQ(obs_size, action_size, config.hidden)
+    self.critic = TwinQ(obs_size, action_size, config.hidden, config.critic_layer_norm)
+    self.critic_target = TwinQ(obs_size, action_size, config.hidden, config.critic_layer_norm)
     self._actor_size = sum(p.numel() for p in self.actor.parameters())
     self.params = FlatParameters(self.actor, self.critic)
     self.target_params = FlatParameters(self.critic_target)

@@ -34,6 +34,7 @@ SWEEPS = {
         'updates_per_step_2': {'updates_per_step': 2},
         'lp3_from_60k': {'phase_ends': '30000,60000'},
         'flat_ground': {'step_height_range': ''},
+        'critic_layer_norm': {'critic_layer_norm': True},
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.
@@ -144,12 +145,18 @@ def run_trial(workdir, trial_flags, final_gate=False, workers=2):
 
 
 def check_settings(out, settings):
-  """Writes the sweep's settings into `out`, or checks them against a re-run's."""
+  """Writes the sweep's settings into `out`, or checks them against a re-run's. Options that
+  the stored defaults lack (added since) take the paper's value, as a recorded run's do
+  (`options.from_recorded`)."""
   path = os.path.join(out, SETTINGS)
   settings = json.loads(json.dumps(settings))  # as they read back: tuples become lists
   if os.path.exists(path):
     with open(path) as f:
       stored = json.load(f)
+    if 'defaults' in stored:
+      paper = json.loads(json.dumps(options.from_recorded({}).recorded()))
+      stored['defaults'] = {**{k: paper[k] for k in settings.get('defaults', {})
+                               if k not in stored['defaults']}, **stored['defaults']}
     if stored != settings:
       raise SweepSettingsError(f'{out} holds a sweep with other settings ({stored}); use '
                                'another --out')

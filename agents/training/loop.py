@@ -121,7 +121,8 @@ def build_agent(args):
   """The SAC learner of `args`, with the biped's mirror maps."""
   config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
                   autotune=args.autotune, tau=args.tau, actor_lr=args.lr, critic_lr=args.lr,
-                  batch_size=args.batch_size, actor_average_rate=args.actor_average_rate)
+                  batch_size=args.batch_size, actor_average_rate=args.actor_average_rate,
+                  critic_layer_norm=args.critic_layer_norm)
   return SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
              mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
                      biped_suite.observation.MIRROR_ACTION_PERMUTATION))

@@ -58,6 +58,9 @@ class RunOptions:
       1, 'Transitions of one episode whose discounted rewards each TD target sums before it '
       'bootstraps (1: one-step SAC, the paper).')
   lr: float = option(Config.actor_lr, 'Adam learning rate of actor and critics.')
+  critic_layer_norm: bool = option(
+      Config.critic_layer_norm, "Normalise each hidden layer of the critics over its units "
+      'before the ReLU (layer normalisation without gain or bias).')
   actor_average_rate: float = option(
       1e-4, "Polyak rate of an average of the actor's weights that the "
       'evaluations, the gate and the policy files use in place of the actor; learning and '
