@@ -1,8 +1,8 @@
 """Soft actor-critic (Haarnoja et al., 2018) at the paper's sizes, in one file.
 
 Actor: tanh-squashed Gaussian, two hidden layers of 100 units. Critics: twin Q networks of the
-same size, fused into one batched network (one `baddbmm` per layer for both), with
-Polyak-averaged targets. Fixed temperature α = 0.2 by default, automatic tuning as an option.
+same size, fused into one batched network (one `baddbmm` per layer for both; optionally
+layer-normalised), with Polyak-averaged targets. Fixed temperature α = 0.2 by default, automatic tuning as an option.
 The symmetry term of Eq. 7 is here too: `f_sym_of` for the reward the collector adds, and the
 actor mirror loss of Yu et al. (2018) in `actor_gradients`.
 
