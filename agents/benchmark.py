@@ -7,8 +7,8 @@ layers of 100, batch 256), the same for stable-baselines3's SAC with identical s
 collector's and the actor worker's, `--collector` and `--actor_gradients`), and the ratios;
 also the collector's cost per control step and a replay draw from a full 1M buffer.
 These are the paper's SAC (`--recipe=paper`). For the default recipe it prints the update
-alone (with its mirror loss and averaged actor) against training in LP3, and so the share of
-training's wall time spent outside the updates. `--run=DIR` reads instead a run's own logs:
+alone (with its mirror loss and averaged actor; and with `--critic_layer_norm`) against
+training in LP3, and so the share of training's wall time spent outside the updates. `--run=DIR` reads instead a run's own logs:
 the pauses at its evaluations (the 10 s episodes, the gate, the checkpoint) and their share of
 its wall time.
 stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
@@ -132,9 +132,10 @@ def stable_baselines3_rates(updates, thread_counts):
   return rates
 
 
-def recipe_agent():
-  """The default recipe's learner as it updates in LP3: its mirror loss at LP3's ω_s."""
-  agent = loop.build_agent(options.RunOptions())
+def recipe_agent(**overrides):
+  """The default recipe's learner (with `overrides` of its options) as it updates in LP3: its
+  mirror loss at LP3's ω_s."""
+  agent = loop.build_agent(options.RunOptions(**overrides))
   agent.symmetry_loss_weight = curriculum.PAPER.phases[-1].weights.omega_s
   return agent
 
@@ -218,6 +219,8 @@ def main(argv):
   rates = {name: end_to_end_rate(_TRAIN_STEPS.value, *layout) for name, layout in layouts.items()}
   lp3_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True)
   recipe_updates = this_agent_rate(_UPDATES.value, with_worker=True, agent=recipe_agent())
+  layer_norm_updates = this_agent_rate(_UPDATES.value, with_worker=True,
+                                       agent=recipe_agent(critic_layer_norm=True))
   recipe_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True,
                                 recipe='default')
   print(f'torch threads: {flags.FLAGS.threads}')
@@ -243,6 +246,8 @@ def main(argv):
     print(f'ratio actor worker / {name + ":":18s} {rates["actor worker"] / rates[name]:.2f}')
   print(f'default recipe, update: {recipe_updates:8.1f} updates/s ({1e3 / recipe_updates:.2f} '
         'ms/update, actor worker, mirror loss and averaged actor)')
+  print(f'  with layer-normed critics: {layer_norm_updates:8.1f} updates/s '
+        f'({1e3 / layer_norm_updates:.2f} ms/update)')
   print(f'default recipe, LP3:    {recipe_rate:8.1f} steps/s; outside the updates: '
         f'{1 - recipe_rate / recipe_updates:.0%} of the wall time between evaluations')
 
