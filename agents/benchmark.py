@@ -8,11 +8,11 @@ collector's and the actor worker's, `--collector` and `--actor_gradients`), and 
 also the collector's cost per control step and a replay draw from a full 1M buffer.
 These are the paper's SAC (`--recipe=paper`). For the default recipe it prints the update
 alone (with its mirror loss and averaged actor; and with `--critic_layer_norm`) against
-training in LP3, and so the share of training's wall time spent outside the updates. `--run=DIR` reads instead a run's own logs:
-the pauses at its evaluations (the 10 s episodes, the gate, the checkpoint) and their share of
-its wall time.
+training in LP3, and so the share of training's wall time spent outside the updates.
+`--run=DIR` reads instead a run's own logs: the pauses at its evaluations (the 10 s episodes,
+the gate, the checkpoint) and their share of its wall time.
 stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
-better one is the baseline. `--threads` (of agents.train) sets torch threads for the rest;
+better one is the baseline. `--threads` sets torch threads for the rest;
 glibc's malloc keeps freed memory (`agents.learner.malloc`) for all, as in training.
 """
 
@@ -36,6 +36,7 @@ from biped_suite import ACTION_SIZE, OBSERVATION_SIZE, curriculum
 
 _UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
 _TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
+_THREADS = flags.DEFINE_integer('threads', 1, 'torch threads of this process (the learner).')
 _RUN = flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses '
                            'from log.csv and eval.csv, and measure nothing.')
 
@@ -203,7 +204,7 @@ def main(argv):
   if _RUN.value:
     print_evaluation_pauses(_RUN.value)
     return
-  torch.set_num_threads(flags.FLAGS.threads)
+  torch.set_num_threads(_THREADS.value)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
   ours = this_agent_rate(_UPDATES.value, with_worker=False)
   split = this_agent_rate(_UPDATES.value, with_worker=True)
@@ -223,7 +224,7 @@ def main(argv):
                                        agent=recipe_agent(critic_layer_norm=True))
   recipe_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True,
                                 recipe='default')
-  print(f'torch threads: {flags.FLAGS.threads}')
+  print(f'torch threads: {_THREADS.value}')
   print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
   if theirs is None:

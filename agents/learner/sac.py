@@ -102,7 +102,7 @@ LAYER_NORM_EPS = 1e-5  # as torch.nn.LayerNorm's
 
 class Activations(list):
   """A critic's forward pass, [inputs, hidden 1, hidden 2, Q], and with layer norms their
-  (x̂, 1/σ) per hidden layer in `norms`, for the backward pass."""
+  inputs z, means and 1/σ per hidden layer in `norms`, for the backward pass."""
 
   def __init__(self, first):
     super().__init__([first])
@@ -143,11 +143,10 @@ class TwinQ(nn.Module):
     for i, (w, b) in enumerate(self.layers):
       x = torch.baddbmm(b, x, w)
       if i < last and self.layer_norm:
-        variance, mean = torch.var_mean(x, dim=-1, keepdim=True, correction=0)
-        inverse_std = (variance + LAYER_NORM_EPS).rsqrt()
-        x = (x - mean) * inverse_std
-        out.norms.append((x, inverse_std))
-        x = x.relu()  # not in place: x̂ is kept
+        normalised, mean, inverse_std = torch.native_layer_norm(x, x.shape[-1:], None, None,
+                                                                LAYER_NORM_EPS)
+        out.norms.append((x, mean, inverse_std))
+        x = normalised.relu_()
       elif i < last:
         x = x.relu_()
       out.append(x)
@@ -173,10 +172,10 @@ class TwinQ(nn.Module):
       upstream = (upstream * w.transpose(1, 2) if w.shape[-1] == 1
                   else torch.bmm(upstream, w.transpose(1, 2)))
       relu_backward_(upstream, below)
-      if self.layer_norm:  # d/dz of x̂ = (z − mean z)/σ: (g − mean g − x̂·mean(g·x̂))/σ
-        normalised, inverse_std = activations.norms[i - 1]
-        upstream = inverse_std * (upstream - upstream.mean(-1, keepdim=True)
-                                  - normalised * (upstream * normalised).mean(-1, keepdim=True))
+      if self.layer_norm:  # through x̂ = (z − mean z)/σ, with autograd's own kernel
+        z, mean, inverse_std = activations.norms[i - 1]
+        upstream = torch.ops.aten.native_layer_norm_backward(
+            upstream, z, z.shape[-1:], mean, inverse_std, None, None, (True, False, False))[0]
     if input_columns is not None:
       return torch.bmm(upstream, self.layers[0][0][:, input_columns].transpose(1, 2)).sum(0)
     return None
