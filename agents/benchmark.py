@@ -34,11 +34,16 @@ from agents.training import loop, options
 from agents.training.collector import Collector
 from biped_suite import ACTION_SIZE, OBSERVATION_SIZE, curriculum
 
-_UPDATES = flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
-_TRAIN_STEPS = flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
-_THREADS = flags.DEFINE_integer('threads', 1, 'torch threads of this process (the learner).')
-_RUN = flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses '
-                           'from log.csv and eval.csv, and measure nothing.')
+
+def define_flags():
+  """The binary's flags; defined when it runs, not at import, beside agents.train's in one
+  process (the tests import both)."""
+  flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
+  flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
+  flags.DEFINE_integer('threads', 1, 'torch threads of this process (the learner).')
+  flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses from '
+                      'log.csv and eval.csv, and measure nothing.')
+
 
 OBS, ACT, HIDDEN, BATCH = OBSERVATION_SIZE, ACTION_SIZE, Config.hidden, Config.batch_size
 
@@ -201,15 +206,16 @@ def print_evaluation_pauses(workdir):
 
 def main(argv):
   del argv
-  if _RUN.value:
-    print_evaluation_pauses(_RUN.value)
+  values = flags.FLAGS
+  if values.run:
+    print_evaluation_pauses(values.run)
     return
-  torch.set_num_threads(_THREADS.value)
+  torch.set_num_threads(values.threads)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
-  ours = this_agent_rate(_UPDATES.value, with_worker=False)
-  split = this_agent_rate(_UPDATES.value, with_worker=True)
+  ours = this_agent_rate(values.updates, with_worker=False)
+  split = this_agent_rate(values.updates, with_worker=True)
   # The actor worker uses both cores: stable-baselines3 gets them too, at its better count.
-  theirs = stable_baselines3_rates(_UPDATES.value, (1, 2))
+  theirs = stable_baselines3_rates(values.updates, (1, 2))
   collector_ms = collector_step_ms(2000)
   sample_ms = replay_sample_ms(2000)
   layouts = {  # name: (--collector, --actor_gradients)
@@ -217,14 +223,14 @@ def main(argv):
       'collector process': ('process', 'inline'),
       'actor worker': ('inline', 'process'),  # the default
       'both processes': ('process', 'process')}
-  rates = {name: end_to_end_rate(_TRAIN_STEPS.value, *layout) for name, layout in layouts.items()}
-  lp3_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True)
-  recipe_updates = this_agent_rate(_UPDATES.value, with_worker=True, agent=recipe_agent())
-  layer_norm_updates = this_agent_rate(_UPDATES.value, with_worker=True,
+  rates = {name: end_to_end_rate(values.train_steps, *layout) for name, layout in layouts.items()}
+  lp3_rate = end_to_end_rate(values.train_steps, *layouts['actor worker'], lp3=True)
+  recipe_updates = this_agent_rate(values.updates, with_worker=True, agent=recipe_agent())
+  layer_norm_updates = this_agent_rate(values.updates, with_worker=True,
                                        agent=recipe_agent(critic_layer_norm=True))
-  recipe_rate = end_to_end_rate(_TRAIN_STEPS.value, *layouts['actor worker'], lp3=True,
+  recipe_rate = end_to_end_rate(values.train_steps, *layouts['actor worker'], lp3=True,
                                 recipe='default')
-  print(f'torch threads: {_THREADS.value}')
+  print(f'torch threads: {values.threads}')
   print(f'this SAC, inline:       {ours:8.1f} updates/s ({1e3 / ours:.2f} ms/update)')
   print(f'this SAC, actor worker: {split:8.1f} updates/s ({1e3 / split:.2f} ms/update)')
   if theirs is None:
@@ -254,4 +260,5 @@ def main(argv):
 
 
 if __name__ == '__main__':
+  define_flags()
   command_line.run(main, 'agents.benchmark', user_errors=(ValueError,))

@@ -1,4 +1,5 @@
-"""The benchmark's reading of a run's own logs: the pauses at its evaluations."""
+"""The benchmark: its reading of a run's own logs (the pauses at its evaluations), and its
+printout."""
 
 import csv
 import os
@@ -55,3 +56,26 @@ def test_the_binary_reports_a_run_and_refuses_a_folder_without_logs(tmp_path):
   assert done.returncode == 2
   assert done.stderr.strip() == (f'agents.benchmark: {empty} has no log.csv: pass a training '
                                  'work folder')
+
+
+def test_the_binary_prints_every_measure_and_the_share_outside_the_updates():
+  """The measuring path with its measurements stubbed: the flags, the lines and the share."""
+  code = """
+import sys
+from absl import app
+from agents import benchmark as b
+b.this_agent_rate = lambda updates, with_worker, agent=None: 400.0
+b.stable_baselines3_rates = lambda updates, threads: {1: 100.0, 2: 80.0}
+b.collector_step_ms = lambda steps: 0.5
+b.replay_sample_ms = lambda draws: 0.1
+b.end_to_end_rate = lambda steps, collector, actor_gradients, lp3=False, recipe='paper': 300.0
+b.recipe_agent = lambda **overrides: None
+b.define_flags()
+sys.argv = ['benchmark', '--threads=2', '--updates=10']
+app.run(b.main)
+"""
+  done = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True, text=True,
+                        check=True)
+  assert 'torch threads: 2' in done.stdout
+  assert 'ratio this / sb3:           4.00 inline, 4.00 with the actor worker' in done.stdout
+  assert 'default recipe, LP3:       300.0 steps/s; outside the updates: 25%' in done.stdout
