@@ -197,14 +197,17 @@ def f_sym_of(actions, mirror_action_index):
 class SAC:
   """The learner: networks, optimiser, and `update`, one per environment step."""
 
+  TARGET_CRITICS = True  # Polyak-averaged target critics give the TD target (CrossQ: none)
+  SPLIT_UPDATE = True    # its update's parts may run in two processes (actor_worker.Updates)
+
   def __init__(self, obs_size, action_size, config=Config(), mirror=None):
     """Args: `mirror` = (observation permutation, action permutation), needed for symmetry."""
     if config.symmetry_loss_weight and mirror is None:
       raise ValueError('the symmetry loss needs the mirror permutations')
     self.config = config
     self.actor = Actor(obs_size, action_size, config.hidden)
-    self.critic = TwinQ(obs_size, action_size, config.hidden, config.critic_layer_norm)
-    self.critic_target = TwinQ(obs_size, action_size, config.hidden, config.critic_layer_norm)
+    self.critic = self.build_critic(obs_size, action_size, config)
+    self.critic_target = self.build_critic(obs_size, action_size, config)
     self._actor_size = sum(p.numel() for p in self.actor.parameters())
     self.params = FlatParameters(self.actor, self.critic)
     self.target_params = FlatParameters(self.critic_target)
@@ -230,6 +233,10 @@ class SAC:
         raise ValueError(f'actor_average_rate must be in [0, 1], got {config.actor_average_rate!r}')
       self.actor_average = copy.deepcopy(self.actor)
       self.average_params = FlatParameters(self.actor_average)
+
+  def build_critic(self, obs_size, action_size, config):
+    """The twin critics (and, built the same, their targets)."""
+    return TwinQ(obs_size, action_size, config.hidden, config.critic_layer_norm)
 
   @property
   def actor_parameters(self):
@@ -274,7 +281,8 @@ class SAC:
     self.optimizer.step(self.params.grad)
     if self.alpha_optimizer is not None:  # loss −log α·(log π + target entropy), averaged
       self.alpha_optimizer.step(-(log_prob + self.target_entropy).mean().reshape(1))
-    self.target_params.data.lerp_(self.params.data[self._actor_size:], self.config.tau)
+    if self.TARGET_CRITICS:
+      self.target_params.data.lerp_(self.params.data[self._actor_size:], self.config.tau)
     if self.actor_average is not None:
       self.average_params.data.lerp_(self.actor_parameters, self.config.actor_average_rate)
     return {'critic_loss': critic_loss, 'actor_loss': actor_loss, 'q': q.mean(),

@@ -22,6 +22,7 @@ from agents.episode import run_episode
 from agents.experiments import gate
 from agents.learner import malloc
 from agents.learner.actor_worker import ActorWorker, Updates
+from agents.learner.crossq import CrossQ
 from agents.learner.replay import Replay
 from agents.learner.sac import SAC, Config
 from agents.records import checkpoint, csv_log
@@ -123,9 +124,10 @@ def build_agent(args):
                   autotune=args.autotune, tau=args.tau, actor_lr=args.lr, critic_lr=args.lr,
                   batch_size=args.batch_size, actor_average_rate=args.actor_average_rate,
                   critic_layer_norm=args.critic_layer_norm)
-  return SAC(biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
-             mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
-                     biped_suite.observation.MIRROR_ACTION_PERMUTATION))
+  return (CrossQ if args.crossq else SAC)(
+      biped_suite.OBSERVATION_SIZE, biped_suite.ACTION_SIZE, config,
+      mirror=(biped_suite.observation.MIRROR_OBSERVATION_PERMUTATION,
+              biped_suite.observation.MIRROR_ACTION_PERMUTATION))
 
 
 def restore(args, agent, replay, run_config):
@@ -188,9 +190,11 @@ class Stepper:
     self.collector = make_collector(task_kwargs(args), args.seed, args.hidden,
                                     symmetry_reward=args.symmetry == 'reward')
     self.updates = None
+    split = args.actor_gradients == 'process' and agent.SPLIT_UPDATE
+    if args.actor_gradients == 'process' and not split:
+      logging.info('this update runs in one process; --actor_gradients=process changes nothing')
     try:
-      self.updates = Updates(agent, ActorWorker(agent)
-                             if args.actor_gradients == 'process' else None)
+      self.updates = Updates(agent, ActorWorker(agent) if split else None)
       if state:
         self.collector.load_state(state)
     except BaseException:

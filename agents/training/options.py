@@ -61,6 +61,10 @@ class RunOptions:
   critic_layer_norm: bool = option(
       Config.critic_layer_norm, "Normalise each hidden layer of the critics over its units "
       'before the ReLU (layer normalisation without gain or bias).')
+  crossq: bool = option(
+      False, "CrossQ's critics (Bhatt et al. 2024): batch renormalisation before each layer, no "
+      'target critics, the next pairs in one batch with the current ones; the update runs in '
+      'one process (no actor worker).')
   actor_average_rate: float = option(
       1e-4, "Polyak rate of an average of the actor's weights that the "
       'evaluations, the gate and the policy files use in place of the actor; learning and '
@@ -136,6 +140,8 @@ class RunOptions:
     tasks.initial_speeds(self.initial_speed, self.initial_speed_range or None)
     checks.nonnegative('fall_penalty', self.fall_penalty, 'reward units')
     checks.probability('actor_average_rate', self.actor_average_rate)
+    if self.crossq and self.critic_layer_norm:
+      raise ValueError('crossq normalises its critics by batch: not with critic_layer_norm')
     if self.stop_at_gate and not self.gate:
       raise ValueError('stop_at_gate ends a run at its first gate pass: it needs the gate')
     for name in ('n_step', 'updates_per_step'):
