@@ -7,8 +7,8 @@ layers of 100, batch 256), the same for stable-baselines3's SAC with identical s
 collector's and the actor worker's, `--collector` and `--actor_gradients`), and the ratios;
 also the collector's cost per control step and a replay draw from a full 1M buffer.
 These are the paper's SAC (`--recipe=paper`). For the default recipe it prints the update
-alone (with its mirror loss and averaged actor; and with `--critic_layer_norm`) against
-training in LP3, and so the share of training's wall time spent outside the updates.
+alone (with its mirror loss and averaged actor; and with `--critic_layer_norm`, and with
+`--crossq` in one process) against training in LP3, and so the share of training's wall time spent outside the updates.
 `--run=DIR` reads instead a run's own logs: the pauses at its evaluations (the 10 s episodes,
 the gate, the checkpoint) and their share of its wall time.
 stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
@@ -228,6 +228,8 @@ def main(argv):
   recipe_updates = this_agent_rate(values.updates, with_worker=True, agent=recipe_agent())
   layer_norm_updates = this_agent_rate(values.updates, with_worker=True,
                                        agent=recipe_agent(critic_layer_norm=True))
+  crossq_updates = this_agent_rate(values.updates, with_worker=False,
+                                   agent=recipe_agent(crossq=True))
   recipe_rate = end_to_end_rate(values.train_steps, *layouts['actor worker'], lp3=True,
                                 recipe='default')
   print(f'torch threads: {values.threads}')
@@ -255,6 +257,8 @@ def main(argv):
         'ms/update, actor worker, mirror loss and averaged actor)')
   print(f'  with layer-normed critics: {layer_norm_updates:8.1f} updates/s '
         f'({1e3 / layer_norm_updates:.2f} ms/update)')
+  print(f'  with CrossQ\'s critics:      {crossq_updates:8.1f} updates/s '
+        f'({1e3 / crossq_updates:.2f} ms/update, one process)')
   print(f'default recipe, LP3:    {recipe_rate:8.1f} steps/s; outside the updates: '
         f'{1 - recipe_rate / recipe_updates:.0%} of the wall time between evaluations')
 
