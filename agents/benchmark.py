@@ -5,15 +5,17 @@ layers of 100, batch 256), the same for stable-baselines3's SAC with identical s
 `bench` extra is installed, end-to-end training steps/s of `agents.train` on the `train` task
 (one environment step + one update per step) in each layout of its second processes (the
 collector's and the actor worker's, `--collector` and `--actor_gradients`), and the ratios;
-also the collector's cost per control step and a replay draw from a full 1M buffer.
-These are the paper's SAC (`--recipe=paper`). For the default recipe it prints the update
-alone (with its mirror loss and averaged actor; and with `--critic_layer_norm`, and with
-`--crossq` in one process) against training in LP3, and so the share of training's wall time spent outside the updates.
-`--run=DIR` reads instead a run's own logs: the pauses at its evaluations (the 10 s episodes,
-the gate, the checkpoint) and their share of its wall time.
-stable-baselines3 runs at 1 and 2 torch threads (the actor worker uses both cores) and the
-better one is the baseline. `--threads` sets torch threads for the rest;
-glibc's malloc keeps freed memory (`agents.learner.malloc`) for all, as in training.
+also the collector's cost per control step and a replay draw from a full 1M buffer. These
+are the paper's SAC (`--recipe=paper`). stable-baselines3 runs at 1 and 2 torch threads (the
+actor worker uses both cores) and the better one is the baseline; `--threads` sets torch
+threads for the rest; glibc's malloc keeps freed memory (`agents.learner.malloc`) for all, as
+in training.
+
+For the default recipe it prints the update alone (with its mirror loss and averaged actor;
+with `--critic_layer_norm`; and with `--crossq`, in one process) against training in LP3, and
+so the share of training's wall time spent outside the updates. `--run=DIR` reads instead a
+run's own logs: the pauses at its evaluations (the 10 s episodes, the gate, the checkpoint)
+and their share of its wall time.
 """
 
 import csv
