@@ -72,12 +72,7 @@ class RenormTwinQ(nn.Module):
     super().__init__()
     sizes = [obs_size + action_size, hidden, hidden, 1]
     self.norms = nn.ModuleList(BatchRenorm(n) for n in sizes[:-1])
-    self.weights = nn.ParameterList()
-    self.biases = nn.ParameterList()
-    for fan_in, fan_out in zip(sizes, sizes[1:]):
-      layers = [nn.Linear(fan_in, fan_out) for _ in range(2)]  # PyTorch's default init
-      self.weights.append(nn.Parameter(torch.stack([l.weight.T.detach() for l in layers])))
-      self.biases.append(nn.Parameter(torch.stack([l.bias[None].detach() for l in layers])))
+    self.weights, self.biases = sac.twin_layers(sizes)
 
   def forward(self, obs, action, training=False):
     """(2, batch) Q values; `training` passes normalise by the batch and update the running

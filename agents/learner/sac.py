@@ -109,6 +109,17 @@ class Activations(list):
     self.norms = []
 
 
+def twin_layers(sizes):
+  """(weights, biases) of two networks with layers of `sizes` units, stacked along a leading
+  axis of 2: (2, in, out) and (2, 1, out) per layer, from PyTorch's default initialisation."""
+  weights, biases = nn.ParameterList(), nn.ParameterList()
+  for fan_in, fan_out in zip(sizes, sizes[1:]):
+    layers = [nn.Linear(fan_in, fan_out) for _ in range(2)]
+    weights.append(nn.Parameter(torch.stack([l.weight.T.detach() for l in layers])))
+    biases.append(nn.Parameter(torch.stack([l.bias[None].detach() for l in layers])))
+  return weights, biases
+
+
 class TwinQ(nn.Module):
   """Two Q(s, a) networks evaluated together: weights are stacked along a leading axis of 2.
 
@@ -120,13 +131,7 @@ class TwinQ(nn.Module):
   def __init__(self, obs_size, action_size, hidden, layer_norm=False):
     super().__init__()
     self.layer_norm = layer_norm
-    sizes = [obs_size + action_size, hidden, hidden, 1]
-    self.weights = nn.ParameterList()
-    self.biases = nn.ParameterList()
-    for fan_in, fan_out in zip(sizes, sizes[1:]):
-      layers = [nn.Linear(fan_in, fan_out) for _ in range(2)]  # PyTorch's default init
-      self.weights.append(nn.Parameter(torch.stack([l.weight.T.detach() for l in layers])))
-      self.biases.append(nn.Parameter(torch.stack([l.bias[None].detach() for l in layers])))
+    self.weights, self.biases = twin_layers([obs_size + action_size, hidden, hidden, 1])
     # (weight, bias) per layer as a plain list: iterating a ParameterList is slow per pass.
     self.layers = list(zip(self.weights, self.biases))
 
