@@ -28,13 +28,16 @@ import torch
 from absl import flags
 
 from agents import command_line
-from agents.learner import malloc
+from agents.learner import crossq, malloc
 from agents.learner.actor_worker import ActorWorker, Updates
 from agents.learner.replay import Replay
 from agents.learner.sac import SAC, Config
 from agents.training import loop, options
 from agents.training.collector import Collector
 from biped_suite import ACTION_SIZE, OBSERVATION_SIZE, curriculum
+
+OBS, ACT, HIDDEN, BATCH = OBSERVATION_SIZE, ACTION_SIZE, Config.hidden, Config.batch_size
+PAUSE_BASELINE_EPISODES = 20  # episodes whose rate an evaluation's pause is measured against
 
 
 def define_flags():
@@ -45,9 +48,6 @@ def define_flags():
   flags.DEFINE_integer('threads', 1, 'torch threads of this process (the learner).')
   flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses from '
                       'log.csv and eval.csv, and measure nothing.')
-
-
-OBS, ACT, HIDDEN, BATCH = OBSERVATION_SIZE, ACTION_SIZE, Config.hidden, Config.batch_size
 
 
 def this_agent_rate(updates, with_worker, agent=None):
@@ -148,6 +148,15 @@ def recipe_agent(**overrides):
   return agent
 
 
+def crossq_agent():
+  """`recipe_agent` with CrossQ's critics past their warm-up: renormalising, as they do for
+  all but a run's first WARMUP_UPDATES updates."""
+  agent = recipe_agent(crossq=True)
+  for norm in agent.critic.norms:
+    norm.passes.fill_(crossq.WARMUP_UPDATES)
+  return agent
+
+
 def end_to_end_rate(steps, collector, actor_gradients, lp3=False, recipe='paper'):
   """Environment steps/s of `agents.train` (one update per step) with its flags `collector`
   and `actor_gradients` ('inline' or 'process') and `recipe`'s options, from its own log's
@@ -177,8 +186,8 @@ def end_to_end_rate(steps, collector, actor_gradients, lp3=False, recipe='paper'
 def evaluation_pauses(workdir):
   """(pauses, wall_s) of a training run in `workdir`: the seconds that each evaluation in
   eval.csv added to log.csv's clock, and the run's wall seconds. A pause is the wall time of
-  the episode after the evaluation less that episode's steps at the rate of the 20 episodes
-  before it."""
+  the episode after the evaluation less that episode's steps at the rate of the
+  PAUSE_BASELINE_EPISODES episodes before it."""
   for name in ('log.csv', 'eval.csv'):
     if not os.path.isfile(os.path.join(workdir, name)):
       raise ValueError(f'{workdir} has no {name}: pass a training work folder')
@@ -189,10 +198,11 @@ def evaluation_pauses(workdir):
   if not rows:
     raise ValueError(f'{workdir}/log.csv has no episodes')
   pauses = []
-  for i in range(20, len(rows) - 1):
+  for i in range(PAUSE_BASELINE_EPISODES, len(rows) - 1):
     step, wall = rows[i]
     if step in evaluated:
-      rate = (step - rows[i - 20][0]) / (wall - rows[i - 20][1])
+      before = rows[i - PAUSE_BASELINE_EPISODES]
+      rate = (step - before[0]) / (wall - before[1])
       pauses.append(rows[i + 1][1] - wall - (rows[i + 1][0] - step) / rate)
   return pauses, rows[-1][1]
 
@@ -200,7 +210,8 @@ def evaluation_pauses(workdir):
 def print_evaluation_pauses(workdir):
   pauses, wall_s = evaluation_pauses(workdir)
   if not pauses:
-    raise ValueError(f'{workdir} has no evaluation with 20 episodes before it and one after')
+    raise ValueError(f'{workdir} has no evaluation with {PAUSE_BASELINE_EPISODES} episodes '
+                     'before it and one after')
   print(f'{workdir}: {len(pauses)} evaluations paused training for {sum(pauses):.0f} s of '
         f'{wall_s:.0f} s ({sum(pauses) / wall_s:.1%}); median {np.median(pauses):.1f} s, '
         f'longest {max(pauses):.1f} s, last {pauses[-1]:.1f} s')
@@ -230,8 +241,7 @@ def main(argv):
   recipe_updates = this_agent_rate(values.updates, with_worker=True, agent=recipe_agent())
   layer_norm_updates = this_agent_rate(values.updates, with_worker=True,
                                        agent=recipe_agent(critic_layer_norm=True))
-  crossq_updates = this_agent_rate(values.updates, with_worker=False,
-                                   agent=recipe_agent(crossq=True))
+  crossq_updates = this_agent_rate(values.updates, with_worker=False, agent=crossq_agent())
   recipe_rate = end_to_end_rate(values.train_steps, *layouts['actor worker'], lp3=True,
                                 recipe='default')
   print(f'torch threads: {values.threads}')

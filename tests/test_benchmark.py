@@ -7,8 +7,11 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 from agents import benchmark
+from agents.learner.actor_worker import Updates
+from agents.learner.crossq import WARMUP_UPDATES, CrossQ
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -70,6 +73,7 @@ b.collector_step_ms = lambda steps: 0.5
 b.replay_sample_ms = lambda draws: 0.1
 b.end_to_end_rate = lambda steps, collector, actor_gradients, lp3=False, recipe='paper': 300.0
 b.recipe_agent = lambda **overrides: None
+b.crossq_agent = lambda: None
 b.define_flags()
 sys.argv = ['benchmark', '--threads=2', '--updates=10']
 app.run(b.main)
@@ -79,3 +83,23 @@ app.run(b.main)
   assert 'torch threads: 2' in done.stdout
   assert 'ratio this / sb3:           4.00 inline, 4.00 with the actor worker' in done.stdout
   assert 'default recipe, LP3:       300.0 steps/s; outside the updates: 25%' in done.stdout
+  assert "  with CrossQ's critics:         400.0 updates/s (2.50 ms/update, one process)" \
+      in done.stdout
+  assert '  with layer-normed critics:    400.0 updates/s (2.50 ms/update)' in done.stdout
+
+
+def test_the_learners_it_measures_are_the_recipes_and_update():
+  g = torch.Generator().manual_seed(0)
+  data = (torch.randn(256, benchmark.OBS, generator=g),
+          torch.rand(256, benchmark.ACT, generator=g) * 2 - 1, torch.randn(256, generator=g),
+          torch.randn(256, benchmark.OBS, generator=g), torch.ones(256))
+  recipe, layer_norm, cross = (benchmark.recipe_agent(),
+                               benchmark.recipe_agent(critic_layer_norm=True),
+                               benchmark.crossq_agent())
+  assert recipe.symmetry_loss_weight > 0 and recipe.actor_average is not None
+  assert layer_norm.critic.layer_norm and isinstance(cross, CrossQ)
+  assert all(int(n.passes) == WARMUP_UPDATES for n in cross.critic.norms)  # renormalising
+  for agent in (recipe, layer_norm, cross):
+    before = agent.params.data.clone()
+    Updates(agent).update(*data)
+    assert not torch.equal(agent.params.data, before)

@@ -9,6 +9,7 @@ import torch
 
 import biped_suite
 from agents.learner import crossq, sac
+from agents.learner.actor_worker import Updates
 from agents.learner.crossq import BatchRenorm, CrossQ
 from agents.learner.sac import Config
 from agents.records import checkpoint
@@ -74,6 +75,44 @@ def test_after_its_warm_up_it_normalises_by_the_running_statistics_within_the_cl
 def log_sech_squared(u):
   """log(1 − tanh²u), the tanh's log-Jacobian, in its stable form."""
   return -2 * (u.abs() + torch.log1p(torch.exp(-2 * u.abs())) - math.log(2))
+
+
+def test_after_its_warm_up_r_and_d_are_constants_of_the_gradient():
+  norm = renorm()
+  x = (torch.randn(2, 64, 6) * 2 + 3).requires_grad_(True)
+  var, mean = torch.var_mean(x.detach(), dim=1, keepdim=True, correction=0)
+  norm.passes.fill_(crossq.WARMUP_UPDATES)
+  norm.running_mean.copy_(mean + 0.1)
+  norm.running_var.copy_(var * 1.2)
+  running_mean, running_std = norm.running_mean.clone(), (norm.running_var + crossq.EPS).sqrt()
+  upstream = torch.randn(2, 64, 6)
+  (norm(x, training=True) * upstream).sum().backward()
+  # Ioffe's definition, with r and d computed aside as constants.
+  y = x.detach().clone().requires_grad_(True)
+  var, mean = torch.var_mean(y, dim=1, keepdim=True, correction=0)
+  std = (var + crossq.EPS).sqrt()
+  r, d = (std / running_std).detach(), ((mean - running_mean) / running_std).detach()
+  (((y - mean) / std * r + d) * norm.scale + norm.shift).mul(upstream).sum().backward()
+  torch.testing.assert_close(x.grad, y.grad)
+
+
+def test_the_critics_are_a_norm_before_each_layer_and_relu_between():
+  torch.manual_seed(0)
+  critic = crossq.RenormTwinQ(OBS, ACT, 8)
+  obs, action = torch.randn(16, OBS), torch.rand(16, ACT) * 2 - 1
+  q = critic(obs, action, training=True)
+  for k in range(2):  # each twin with torch's batch norm, in the warm-up
+    x = torch.cat([obs, action], dim=-1)
+    for i, (norm, w, b) in enumerate(zip(critic.norms, critic.weights, critic.biases)):
+      x = torch.nn.functional.batch_norm(x, None, None, norm.scale[k, 0], norm.shift[k, 0],
+                                         training=True, eps=crossq.EPS)
+      x = x @ w[k] + b[k]
+      if i < 2:
+        x = torch.relu(x)
+    torch.testing.assert_close(q[k], x.squeeze(-1))
+  assert [int(n.passes) for n in critic.norms] == [1, 1, 1]
+  critic(obs, action)  # an evaluation pass updates nothing
+  assert [int(n.passes) for n in critic.norms] == [1, 1, 1]
 
 
 @pytest.mark.parametrize('omega_s', [0.0, 0.15])
@@ -153,6 +192,12 @@ def test_a_crossq_run_resumed_is_the_run_straight(tmp_path):
   assert torch.equal(straight.params.data, resumed.params.data)
   saved = checkpoint.load(str(tmp_path / 'resumed' / checkpoint.CHECKPOINT))
   assert int(saved['agent']['critic']['norms.1.passes']) == 500 - 100 + 1
+
+
+def test_its_update_does_not_split_over_an_actor_worker():
+  agent = CrossQ(OBS, ACT, Config(), mirror=MIRROR)
+  with pytest.raises(ValueError, match='runs in one process'):
+    Updates(agent, worker=object())
 
 
 def test_crossq_refuses_layer_normed_critics(tmp_path):

@@ -33,6 +33,9 @@ def test_a_return_that_rises_and_stays_down_collapses_where_it_left_half_its_pea
   assert findings.collapse_step(episodes([10.0] * 100 + [1000.0] * 200 + [100.0] * 100
                                          + [1000.0] * 200)) is None
   assert findings.collapse_step(episodes([5.0] * 60)) is None  # too short to say
+  # A fall in the last episodes, shorter than a tenth of the curve, is no collapse yet.
+  assert findings.collapse_step(episodes([10.0] * 100 + [1000.0] * 460 + [100.0] * 70)) is None
+  assert findings.collapse_step(episodes([-50.0] * 300 + [-500.0] * 300)) is None  # no rise
 
 
 def test_classes_from_the_final_gaits_and_the_evaluations():
@@ -51,7 +54,10 @@ def test_classes_from_the_final_gaits_and_the_evaluations():
   assert outcome['class'] == 'never'
   assert outcome['fall_free'] == {0.0: (0, 2), 1.0: (1, 2), 2.5: (0, 2)}
   collapsed = episodes([10.0] * 100 + [1000.0] * 300 + [100.0] * 200)
-  assert findings.trial_outcome(both, collapsed, steady_once, None)['class'] == 'collapses'
+  assert findings.trial_outcome(neither, collapsed, steady_once, None)['class'] == 'collapses'
+  # A return that fell while a gait stayed is classed by its gaits; the collapse is reported.
+  outcome = findings.trial_outcome(running, collapsed, steady_once, None)
+  assert outcome['class'] == 'running only' and outcome['collapse_step'] == 428_000
 
 
 def test_e_is_slower_than_a_only_against_a_pass_of_the_same_seed():
@@ -63,7 +69,9 @@ def test_e_is_slower_than_a_only_against_a_pass_of_the_same_seed():
   assert findings.compare_with_a(outcome('both', 800_000), a) == 'both'
   assert findings.compare_with_a(outcome('both', None), outcome('both', None)) == 'both'
   assert findings.compare_with_a(outcome('never', None), a) == 'never'
-  assert findings.compare_with_a(outcome('both', 800_000), None) == 'both'
+  assert findings.compare_with_a(outcome('both', 900_000), a) == 'both'  # as soon is not slower
+  assert findings.compare_with_a(outcome('both', 800_000), None) == 'pending A'
+  assert findings.compare_with_a(outcome('never', None), None) == 'never'
 
 
 def test_a_verdict_counts_the_seeds_that_match_the_paper():
@@ -71,6 +79,8 @@ def test_a_verdict_counts_the_seeds_that_match_the_paper():
   assert findings.verdict('D', ['both', 'running only', 'both']) == (
       'mixed', '2 both, 1 running only')
   assert findings.verdict('B', ['both'] * 3) == ('not reproduced', '3 both')
+  with pytest.raises(ValueError, match="no trial classes of condition 'A'"):
+    findings.verdict('A', [])
 
 
 def test_the_tables_list_every_trial_and_a_verdict_per_condition():
@@ -92,7 +102,12 @@ def test_the_tables_list_every_trial_and_a_verdict_per_condition():
   verdicts = {line.split(' | ')[0][2:]: line.split(' | ')[-1][:-2] for line in lines
               if line.startswith('| ') and line.count(' | ') == 3}
   assert verdicts == {'condition': 'verdict', 'A': 'reproduced', 'E': 'mixed',
-                      'F': 'reproduced'}
+                      'F': 'not yet (1 of 2 seeds)'}
+  waiting = findings.findings_lines(table, {**outcomes, 'A-seed1': None})
+  assert '| E-seed1 | pass | 700,000 steps | walk / run | 3 of 4 / 4 of 4 / 2 of 4 | – | ' \
+         'pending A |' in waiting
+  assert any(line.startswith('| E |') and line.endswith('| not yet (1 of 2 seeds) |')
+             for line in waiting)
   assert findings.applies({'A', 'B', 'F'}) and not findings.applies({'recipe', 'lr_1e-3'})
   assert not findings.applies({'B', 'C'})
 

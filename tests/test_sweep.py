@@ -34,7 +34,7 @@ def test_the_shipped_tables_give_valid_training_flags():
   assert '--nonormalise' in ray_sweep.command('/w', ablations['B-seed0'])
   assert '--fixed_omega_v_range=0,2.5' in ray_sweep.command('/w', ablations['C-seed0'])
   for name in ray_sweep.SWEEPS:
-    for trial, trial_flags in ray_sweep.trials(name, [0], steps=600_000).items():
+    for trial_flags in ray_sweep.trials(name, [0], steps=600_000).values():
       for flag in trial_flags:
         assert flag in train.FLAGS, f'{name}: agents.train has no --{flag}'
       # Its command line parses into options whose curriculum builds.

@@ -41,6 +41,8 @@ class Updates:
   `worker` (an `ActorWorker`) when given, else here."""
 
   def __init__(self, agent, worker=None):
+    if worker is not None and not agent.SPLIT_UPDATE:
+      raise ValueError(f'{type(agent).__name__} runs in one process: no actor worker')
     self.agent, self.worker = agent, worker
     self._prepared = None  # the batch, noise and ω_s of a prepared update
     self._pending = None   # ... and α, once started

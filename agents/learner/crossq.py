@@ -5,12 +5,12 @@ so that the two share the batch statistics.
 
 The actor is SAC's (`agents.learner.sac.Actor`), so policy files, the collector and the gate
 are unchanged; its loss reads the critics at their running statistics, as this update's
-training pass left them. CrossQ's paper also
-normalises the actor, uses wider critics, Adam's β1 = 0.5 and an actor update every third
-step; these are left out (BUILD_NOTES, *Time to the gate*).
+training pass left them. CrossQ's paper also normalises the actor, uses wider critics, Adam's
+β1 = 0.5 and an actor update every third step; these are left out (BUILD_NOTES, *Time to the
+gate*).
 
-Written with autograd, as plain as `agents.learner.reference`: at these sizes it costs more
-per update than the hand-written SAC, and it runs in one process (no actor worker).
+Written with autograd, as plain as `agents.learner.reference`, in one process (no actor
+worker).
 `tests/test_crossq.py` checks the batch renormalisation against its definition and the update
 against the losses written out.
 """

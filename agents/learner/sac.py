@@ -2,7 +2,8 @@
 
 Actor: tanh-squashed Gaussian, two hidden layers of 100 units. Critics: twin Q networks of the
 same size, fused into one batched network (one `baddbmm` per layer for both; optionally
-layer-normalised), with Polyak-averaged targets. Fixed temperature α = 0.2 by default, automatic tuning as an option.
+layer-normalised), with Polyak-averaged targets. Fixed temperature α = 0.2 by default,
+automatic tuning as an option.
 The symmetry term of Eq. 7 is here too: `f_sym_of` for the reward the collector adds, and the
 actor mirror loss of Yu et al. (2018) in `actor_gradients`.
 
@@ -28,6 +29,7 @@ from agents.learner.flat_adam import Adam, FlatParameters
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 HALF_LOG_TWO_PI = 0.5 * math.log(2 * math.pi)
+LAYER_NORM_EPS = 1e-5  # as torch.nn.LayerNorm's
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,9 +99,6 @@ def log_one_minus_tanh_squared(u):
   return 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))
 
 
-LAYER_NORM_EPS = 1e-5  # as torch.nn.LayerNorm's
-
-
 class Activations(list):
   """A critic's forward pass, [inputs, hidden 1, hidden 2, Q], and with layer norms their
   inputs z, means and 1/σ per hidden layer in `norms`, for the backward pass."""
@@ -124,8 +123,8 @@ class TwinQ(nn.Module):
   """Two Q(s, a) networks evaluated together: weights are stacked along a leading axis of 2.
 
   With `layer_norm`, each hidden layer's pre-activations are normalised over its units before
-  the ReLU (layer normalisation without a gain or bias, Ba et al. 2016, as critics of RLPD and
-  SimBa use it), so no parameter is added.
+  the ReLU (layer normalisation, Ba et al. 2016, where RLPD's and SimBa's critics place it),
+  without their learned gain and bias, so no parameter is added.
   """
 
   def __init__(self, obs_size, action_size, hidden, layer_norm=False):

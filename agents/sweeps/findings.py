@@ -6,15 +6,17 @@ A trial's outcome comes from its own files: `eval.csv` (the 10 s episodes at ω_
 `final_gate.json`, one full gate run on the final `policy.safetensors` (`run_final_gate`),
 whose walk and run trials give the gait at the low and the high command. Its class:
 
-- `collapses`: the return rose and then fell for good (`collapse_step`);
-- else by the final gaits: `both` (walks at ω_v = 0 and runs at 2.5), `walking only`,
-  `running only`, or, with neither, `never` if no evaluation at ω_v = 0 or 2.5 ever went its
-  10 s without a fall, and `neither` if one did;
+- by the final gaits: `both` (walks at ω_v = 0 and runs at 2.5), `walking only` or
+  `running only`;
+- with neither gait: `collapses` if the return rose and then fell for good (`collapse_step`),
+  else `never` if no evaluation at ω_v = 0 or 2.5 ever went its 10 s without a fall, else
+  `neither`;
 - E's trials compare with A's of the same seed: `slower than A` where both gaits are found and
-  A's seed passed the gate in fewer steps (or E's did not pass).
+  A's seed passed the gate in fewer steps (or E's did not pass); `pending A` until A's trial
+  has its outcome.
 
-A condition is `reproduced` where every seed's class is the paper's, `not reproduced` where
-none is, and `mixed` between.
+A condition is `not yet` until every seed has its outcome; then `reproduced` where every
+seed's class is the paper's, `not reproduced` where none is, and `mixed` between.
 """
 
 import dataclasses
@@ -24,11 +26,13 @@ import numpy as np
 
 from agents.experiments import gate
 from agents.records import atomic
+from agents.training.loop import EVAL_COMMANDS
 from biped_suite import suite
 
 FINAL_GATE = 'final_gate.json'  # a trial's full gate run on its final policy
 COLLAPSE_FRACTION = 0.5         # a return below this share of its peak, to the end, has collapsed
-RISE_FRACTION = 0.1             # the peak is after this share of the run's episodes
+RISE_FRACTION = 0.1             # the peak is after this share of the return's curve, and the
+                                # collapse lasts at least this share of it
 COLLAPSE_WINDOW = 50            # episodes averaged for the return's curve
 GAIT_COMMANDS = {'walk': suite.WALK_COMMAND, 'run': suite.RUN_COMMAND}  # low and high ω_v
 # Each condition's finding in the paper: (class, the paper's words).
@@ -59,10 +63,10 @@ def run_final_gate(workdir, workers=2):
 
 
 def collapse_step(episodes):
-  """The step from which the episode return (a running mean over COLLAPSE_WINDOW episodes of
-  `episodes`, log.csv's rows) stays below COLLAPSE_FRACTION of its peak to the run's end, where
-  that peak came after the first RISE_FRACTION of the episodes and the run ends below it; else
-  None."""
+  """The step from which the return's curve (the running mean over COLLAPSE_WINDOW episodes of
+  `episodes`, log.csv's rows) stays below COLLAPSE_FRACTION of its positive peak to the run's
+  end, where the peak came after the curve's first RISE_FRACTION and the fall lasts at least
+  RISE_FRACTION of the curve; else None."""
   if len(episodes) < 2 * COLLAPSE_WINDOW:
     return None
   returns = np.array([float(r['episode_return']) for r in episodes])
@@ -72,9 +76,8 @@ def collapse_step(episodes):
   peak = int(np.argmax(curve))
   if curve[peak] <= 0 or peak < RISE_FRACTION * len(curve):
     return None
-  above = np.nonzero(curve >= COLLAPSE_FRACTION * curve[peak])[0]
-  last_above = above[-1]
-  if last_above == len(curve) - 1:
+  last_above = np.nonzero(curve >= COLLAPSE_FRACTION * curve[peak])[0][-1]
+  if len(curve) - 1 - last_above < RISE_FRACTION * len(curve):
     return None
   return int(steps[last_above + 1])
 
@@ -102,20 +105,25 @@ def trial_outcome(final, episodes, evals, time_to_gate):
   collapse = collapse_step(episodes)
   classes = gait_class(final['gaits'])
   steady = any(counts.get(w, (0, 0))[0] for w in GAIT_COMMANDS.values())
-  if collapse is not None:
-    finding = 'collapses'
-  elif classes == 'neither':
-    finding = 'neither' if steady else 'never'
-  else:
+  if classes != 'neither':
     finding = classes
+  elif collapse is not None:
+    finding = 'collapses'
+  else:
+    finding = 'neither' if steady else 'never'
   return {'final_gate': final['passed'], 'gaits': final['gaits'], 'fall_free': counts,
           'collapse_step': collapse, 'class': finding, 'time_to_gate': time_to_gate}
 
 
 def compare_with_a(outcome, a_outcome):
   """E's class for one seed: `slower than A` where it finds both gaits and A's trial of the
-  same seed passed the gate in fewer steps, or passed where this one did not."""
-  if outcome['class'] != 'both' or a_outcome is None or not a_outcome['time_to_gate']:
+  same seed (`a_outcome`, None until it has one) passed the gate in fewer steps, or passed
+  where this one did not; `pending A` while A's has no outcome."""
+  if outcome['class'] != 'both':
+    return outcome['class']
+  if a_outcome is None:
+    return 'pending A'
+  if not a_outcome['time_to_gate']:
     return outcome['class']
   a_steps = a_outcome['time_to_gate']['steps']
   mine = outcome['time_to_gate']
@@ -123,7 +131,10 @@ def compare_with_a(outcome, a_outcome):
 
 
 def verdict(condition, classes):
-  """(reproduced / not reproduced / mixed, the reason) of a condition's trial `classes`."""
+  """(reproduced / not reproduced / mixed, the counts) of a condition's trial `classes`, one
+  per seed."""
+  if not classes:
+    raise ValueError(f'no trial classes of condition {condition!r} to judge')
   expected = PAPER[condition][0]
   matching = sum(c == expected for c in classes)
   counts = ', '.join(f'{classes.count(c)} {c}' for c in dict.fromkeys(classes))
@@ -149,7 +160,8 @@ def findings_lines(table, outcomes):
   seeds = {name: trial_flags['seed'] for name, trial_flags in table.items()}
   a_of_seed = {seeds[n]: outcomes[n] for n in table if condition_of(n) == 'A'}
   trial_lines = ['| trial | final gate | time to gate | gait at ω_v = 0 / 2.5 (final) | '
-                 'evaluations without a fall at ω_v = 0 / 1 / 2.5 | return collapses at | '
+                 'evaluations without a fall at ω_v = '
+                 + ' / '.join(f'{w:g}' for w in EVAL_COMMANDS) + ' | return collapses at | '
                  'class |', '|---' * 7 + '|']
   by_condition = {}
   for name in table:
@@ -162,8 +174,9 @@ def findings_lines(table, outcomes):
       finding = compare_with_a(outcome, a_of_seed.get(seeds[name]))
     by_condition.setdefault(condition, []).append(finding)
     gate_steps, collapse = outcome['time_to_gate'], outcome['collapse_step']
-    fall_free_text = ' / '.join(f'{done} of {total}'
-                                for done, total in outcome['fall_free'].values()) or '–'
+    fall_free_text = ' / '.join(
+        '{} of {}'.format(*outcome['fall_free'][w]) if w in outcome['fall_free'] else '–'
+        for w in EVAL_COMMANDS)
     cells = [name, 'pass' if outcome['final_gate'] else 'fail',
              f'{gate_steps["steps"]:,} steps' if gate_steps else '–',
              f'{outcome["gaits"].get("walk", "–")} / {outcome["gaits"].get("run", "–")}',
@@ -173,8 +186,11 @@ def findings_lines(table, outcomes):
   for condition in dict.fromkeys(condition_of(n) for n in table):
     expected, words = PAPER[condition]
     classes = by_condition.get(condition, [])
-    if not classes:
-      condition_lines.append(f'| {condition} | {expected}: {words} | – | not yet |')
+    seeds_of_condition = sum(condition_of(n) == condition for n in table)
+    if len(classes) < seeds_of_condition or 'pending A' in classes:
+      done = len(classes) - classes.count('pending A')
+      condition_lines.append(f'| {condition} | {expected}: {words} | – | '
+                             f'not yet ({done} of {seeds_of_condition} seeds) |')
       continue
     result, counts = verdict(condition, classes)
     condition_lines.append(f'| {condition} | {expected}: {words} | {counts} | {result} |')

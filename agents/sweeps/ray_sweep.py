@@ -59,6 +59,7 @@ SWEEPS = {
     }},
 }
 SETTINGS = 'sweep.json'  # the command's settings, checked on a re-run
+SUMMARY_REFRESH_S = 600.0  # [s] between summaries while no trial ends
 _PR_SET_PDEATHSIG = 1
 
 
@@ -166,7 +167,7 @@ def check_settings(out, settings):
 
 
 def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_trial=2,
-              retries=3, poll=30.0, refresh=600.0):
+              retries=3, poll=30.0, refresh=SUMMARY_REFRESH_S):
   """Runs every unfinished trial of `sweep` on Ray; returns {trial name: result}. A trial
   that fails after its retries is marked `failed.json` and the others go on; then
   `SweepFailed` names the failed ones. The summary and the progress lines are rewritten when a

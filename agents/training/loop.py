@@ -119,7 +119,8 @@ def build(args):
 
 
 def build_agent(args):
-  """The SAC learner of `args`, with the biped's mirror maps."""
+  """The learner of `args` (SAC, or SAC with CrossQ's critics), with the biped's mirror
+  maps."""
   config = Config(hidden=args.hidden, gamma=args.gamma, alpha=args.alpha,
                   autotune=args.autotune, tau=args.tau, actor_lr=args.lr, critic_lr=args.lr,
                   batch_size=args.batch_size, actor_average_rate=args.actor_average_rate,
