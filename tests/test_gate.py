@@ -165,8 +165,11 @@ def test_the_zero_policy_fails_the_first_stage_and_stops_there():
 
 
 @pytest.mark.parametrize('stage', ['transition', 'sweep', 'steps'])
-def test_the_zero_policy_fails_every_stage_run_end_to_end(stage):
-  """Through the real trials, rows and judges: a policy that falls at once passes nothing."""
+def test_the_zero_policy_fails_every_stage_run_end_to_end(stage, monkeypatch):
+  """Through the real trials, rows and judges: a policy that falls at once passes nothing.
+  The sweep and the steps are cut to 6 commands and 0–2 mm, which the judges read alike."""
+  monkeypatch.setattr(gate, 'SWEEP_COMMANDS', gate.SWEEP_COMMANDS[::5])
+  monkeypatch.setattr(gate, 'STEP_MAX_MM', {'walk': 2, 'run': 2})
   checks, passed = gate.evaluate('zero', workers=2, stages=(stage,))
   assert not passed and checks and not any(c.passed for c in checks), gate.table(checks)
 

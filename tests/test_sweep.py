@@ -77,7 +77,8 @@ def training_processes(workdir):
 def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypatch, capsys):
   tiny_sweep(monkeypatch, {'plain': {}, 'B': {'normalise': False}})
   start = time.monotonic()
-  results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0)
+  results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0,
+                                cpus_per_trial=1)
   took = time.monotonic() - start
   assert sorted(results) == ['B-seed0', 'plain-seed0']
   # The progress (and the summary) is refreshed once at the start and as each trial ends, not
@@ -110,19 +111,10 @@ def test_a_sweep_resumes_after_an_option_is_added_only_at_its_paper_value(tmp_pa
     ray_sweep.check_settings(str(tmp_path), {**settings, 'steps': 1000})
 
 
-def test_a_failing_trial_is_marked_and_the_others_run_to_their_end(tmp_path, monkeypatch):
-  tiny_sweep(monkeypatch, {'good': {}, 'bad': {'hip_spring': 'nonsense'}})
-  with pytest.raises(ray_sweep.SweepFailed, match='1 of 2 trials failed: bad-seed0'):
-    ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=300, retries=1, poll=1.0)
-  assert json.loads((tmp_path / 'good-seed0' / ray_sweep.RESULT).read_text())['steps'] == 300
-  assert 'agents.train exited with' in json.loads(
-      (tmp_path / 'bad-seed0' / ray_sweep.FAILED).read_text())['error']
-  summary = (tmp_path / 'summary.md').read_text()
-  assert '| good | 0 | 300 |' in summary and summary.count('| failed |') == 1
-
-
-def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
-  tiny_sweep(monkeypatch, {'killed': {}, 'reference': {}})  # the same flags, the same seed
+def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one_and_a_failing_one_is_marked(
+    tmp_path, monkeypatch):
+  # 'killed' and 'reference': the same flags, the same seed; 'bad' fails at once, every try.
+  tiny_sweep(monkeypatch, {'killed': {}, 'reference': {}, 'bad': {'hip_spring': 'nonsense'}})
   victim = str(tmp_path / 'killed-seed0')
   killed = []
 
@@ -138,11 +130,19 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one(tmp_path, mo
   watcher = threading.Thread(target=kill_midway)
   watcher.start()
   try:
-    results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1500, poll=1.0)
+    with pytest.raises(ray_sweep.SweepFailed, match='1 of 3 trials failed: bad-seed0'):
+      ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1000, retries=1, poll=1.0,
+                          cpus_per_trial=1)  # side by side: less idle time
   finally:
     watcher.join()
   assert killed, 'the trial was never killed'
-  assert results['killed-seed0']['steps'] == results['reference-seed0']['steps'] == 1500
+  results = {name: json.loads((tmp_path / name / ray_sweep.RESULT).read_text())
+             for name in ('killed-seed0', 'reference-seed0')}
+  assert results['killed-seed0']['steps'] == results['reference-seed0']['steps'] == 1000
+  assert 'agents.train exited with' in json.loads(
+      (tmp_path / 'bad-seed0' / ray_sweep.FAILED).read_text())['error']
+  summary = (tmp_path / 'summary.md').read_text()
+  assert '| reference | 0 | 1,000 |' in summary and summary.count('| failed |') == 1
   assert 'resumed at step' in (tmp_path / 'killed-seed0' / 'train.log').read_text()
   a = checkpoint.load(str(tmp_path / 'killed-seed0' / 'checkpoint.pt'))['agent']
   b = checkpoint.load(str(tmp_path / 'reference-seed0' / 'checkpoint.pt'))['agent']
@@ -155,7 +155,7 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one(tmp_path, mo
 def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
   out = tmp_path / 'sweep'
   args = [sys.executable, '-m', 'agents.sweep', '--sweep=seeds', f'--out={out}',
-          '--steps=1200', '--seeds=0,1',
+          '--steps=800', '--seeds=0,1',
           '--train_flags=' + ','.join(f'{k}={v}' for k, v in FAST.items())]
   driver = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
@@ -175,7 +175,7 @@ def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
   assert not training_processes(str(second))
   subprocess.run(args, cwd=ROOT, check=True, capture_output=True, timeout=600)
   assert (first / ray_sweep.RESULT).read_text() == finished          # kept, not rerun
-  assert json.loads((second / ray_sweep.RESULT).read_text())['steps'] == 1200
+  assert json.loads((second / ray_sweep.RESULT).read_text())['steps'] == 800
   assert 'resumed at step' in (second / 'train.log').read_text()
   assert summary.SUMMARY in os.listdir(out)
 

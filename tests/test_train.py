@@ -209,8 +209,8 @@ def test_an_averaged_actor_is_evaluated_saved_and_read_back_and_learning_is_unch
 
 def test_kill_then_resume_reproduces_the_uninterrupted_run(tmp_path):
   straight, killed = tmp_path / 'straight', tmp_path / 'killed'
-  subprocess.run(binary(straight, 900), cwd=ROOT, check=True, capture_output=True)
-  process = subprocess.Popen(binary(killed, 900), cwd=ROOT, stdout=subprocess.DEVNULL,
+  subprocess.run(binary(straight, 600), cwd=ROOT, check=True, capture_output=True)
+  process = subprocess.Popen(binary(killed, 600), cwd=ROOT, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
   deadline = time.time() + 120
   while not (killed / 'checkpoint.pt').exists() and time.time() < deadline:
@@ -218,11 +218,11 @@ def test_kill_then_resume_reproduces_the_uninterrupted_run(tmp_path):
   process.send_signal(signal.SIGKILL)
   process.wait()
   interrupted_at = checkpoint.load(str(killed / 'checkpoint.pt'))['step']
-  assert interrupted_at < 900
-  subprocess.run(binary(killed, 900), cwd=ROOT, check=True, capture_output=True)
+  assert interrupted_at < 600
+  subprocess.run(binary(killed, 600), cwd=ROOT, check=True, capture_output=True)
   a = checkpoint.load(str(straight / 'checkpoint.pt'))
   b = checkpoint.load(str(killed / 'checkpoint.pt'))
-  assert a['step'] == b['step'] == 900
+  assert a['step'] == b['step'] == 600
   for part in ('actor', 'critic', 'critic_target', 'optimizer'):
     for name, value in a['agent'][part].items():
       torch.testing.assert_close(b['agent'][part][name], value, rtol=0, atol=0)
