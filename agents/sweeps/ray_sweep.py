@@ -35,7 +35,7 @@ SWEEPS = {
         'lp3_from_60k': {'phase_ends': '30000,60000'},
         'flat_ground': {'step_height_range': ''},
         'critic_layer_norm': {'critic_layer_norm': True},
-        'crossq': {'crossq': True},
+        'crossq': {'crossq': True, 'threads': 2},  # one process: both cores to torch
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.
