@@ -46,9 +46,11 @@ class BatchRenorm(nn.Module):
 
   def forward(self, x, training):
     if training:
-      var, mean = torch.var_mean(x, dim=1, keepdim=True, correction=0)
+      mean = x.mean(1, keepdim=True)
+      centred = x - mean
+      var = centred.square().mean(1, keepdim=True)  # faster here than torch.var_mean
       std = (var + EPS).sqrt()
-      normalised = (x - mean) / std
+      normalised = centred / std
       if self.passes >= WARMUP_UPDATES:
         running_std = (self.running_var + EPS).sqrt()
         r = (std / running_std).clamp(1 / R_MAX, R_MAX).detach()
