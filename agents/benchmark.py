@@ -187,7 +187,8 @@ def evaluation_pauses(workdir):
   """(pauses, wall_s) of a training run in `workdir`: the seconds that each evaluation in
   eval.csv added to log.csv's clock, and the run's wall seconds. A pause is the wall time of
   the episode after the evaluation less that episode's steps at the rate of the
-  PAUSE_BASELINE_EPISODES episodes before it."""
+  PAUSE_BASELINE_EPISODES episodes before it. A run resumes at a checkpoint, which comes with
+  an evaluation, so a resumed run's start-up counts in that evaluation's pause."""
   for name in ('log.csv', 'eval.csv'):
     if not os.path.isfile(os.path.join(workdir, name)):
       raise ValueError(f'{workdir} has no {name}: pass a training work folder')
