@@ -148,3 +148,13 @@ def test_a_finished_trial_gets_its_final_gate_once_and_its_outcome_in_result_jso
     assert json.load(f)['outcome']['class'] == 'never'
   again = ray_sweep.run_trial(str(tmp_path), {'seed': 0}, final_gate=True)
   assert again['outcome']['class'] == 'never' and calls == [2]  # read back, not run again
+
+
+def test_a_final_gate_that_fails_is_a_failed_trial_for_ray_to_retry(tmp_path, monkeypatch):
+  atomic.write_json(str(tmp_path / summary.RESULT), {'steps': 5})
+  def broken_gate(workdir, workers):
+    raise ValueError('no policy here')
+  monkeypatch.setattr(findings, 'run_final_gate', broken_gate)
+  with pytest.raises(ray_sweep.TrialFailed, match='its final gate failed: no policy here'):
+    ray_sweep.run_trial(str(tmp_path), {'seed': 0}, final_gate=True)
+  assert not os.path.exists(tmp_path / findings.FINAL_GATE)

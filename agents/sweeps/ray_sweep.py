@@ -140,7 +140,10 @@ def run_trial(workdir, trial_flags, final_gate=False, workers=2):
     if code != 0:
       raise TrialFailed(f'{workdir}: agents.train exited with {code} (train.log)')
   if not gated:
-    findings.run_final_gate(workdir, workers)
+    try:
+      findings.run_final_gate(workdir, workers)
+    except Exception as e:  # Ray retries a TrialFailed; the trial's training is kept
+      raise TrialFailed(f'{workdir}: its final gate failed: {e}') from e
   result = summary.trial_result(workdir)
   atomic.write_json(done, result)
   return result
