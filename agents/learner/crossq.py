@@ -134,8 +134,6 @@ class CrossQ(sac.SAC):
     _, mean, *_, a_pi, log_prob = sac.policy_outputs(self.actor, rows, noise)
     q_pi = self.critic(obs, a_pi, training=False)
     loss = (alpha * log_prob - q_pi.min(0).values).mean()
-    if omega_s:
-      deterministic = torch.tanh(mean)
-      here, there = deterministic[:len(obs)], deterministic[len(obs):]
-      loss = loss + omega_s * ((here - there[:, self.mirror[1]])**2).sum(-1).mean()
+    if omega_s:  # Eq. 7's f_sym of the deterministic actions, as a loss
+      loss = loss - omega_s * sac.f_sym_of(torch.tanh(mean), self.mirror[1]).mean()
     return loss, log_prob
