@@ -31,10 +31,10 @@ SWEEPS = {
         'lr_1e-3': {'lr': 1e-3},
         'n_step_3': {'n_step': 3},
         'autotune': {'autotune': True},
-        'updates_per_step_2': {'updates_per_step': 2},
         'lp3_from_60k': {'phase_ends': '30000,60000'},
-        'flat_ground': {'step_height_range': ''},
         'critic_layer_norm': {'critic_layer_norm': True},
+        'flat_ground': {'step_height_range': ''},
+        'updates_per_step_2': {'updates_per_step': 2},
         'crossq': {'crossq': True, 'threads': 2},  # one process: both cores to torch
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
