@@ -33,7 +33,10 @@ SWEEPS = {
         'autotune': {'autotune': True},
         'lp3_from_60k': {'phase_ends': '30000,60000'},
         'critic_layer_norm': {'critic_layer_norm': True},
-        'flat_ground': {'step_height_range': ''},
+        # The third round, on lr_1e-3 (BUILD_NOTES: "Candidates, third round").
+        'lr_1e-3_n_step_3': {'lr': 1e-3, 'n_step': 3},
+        'lr_1e-3_switch_0.8': {'lr': 1e-3, 'command_switch_probability': 0.8},
+        'lr_1e-3_flat_ground': {'lr': 1e-3, 'step_height_range': ''},
         'updates_per_step_2': {'updates_per_step': 2},
         'crossq': {'crossq': True, 'threads': 2},  # one process: both cores to torch
     }},
