@@ -45,8 +45,9 @@ def test_the_shipped_tables_give_valid_training_flags():
   screens = ray_sweep.trials('time_to_gate', [0], steps=600_000)
   flag_values = flags.FlagValues()
   options.define_flags(flag_values)
-  flag_values(ray_sweep.command('/w', screens['flat_ground-seed0'])[2:])
-  assert options.from_flags(flag_values).step_height_range == ()
+  flag_values(ray_sweep.command('/w', screens['lr_1e-3_flat_ground-seed0'])[2:])
+  flat = options.from_flags(flag_values)
+  assert (flat.step_height_range, flat.lr) == ((), 1e-3)
   with pytest.raises(ValueError, match='unknown sweep'):
     ray_sweep.trials('nope', [0])
   with pytest.raises(ValueError, match=r"may not set \['normalise'\]"):
