@@ -24,8 +24,8 @@ from agents.training import options
 # Each condition's flags, added to the sweep's `base` and the command's --steps and --seed.
 SWEEPS = {
     'seeds': {'base': {}, 'conditions': {'recipe': {}}},
-    # What brings the gate sooner: the recipe and one change each, every trial ended at its
-    # first gate pass (BUILD_NOTES, "Time to the gate").
+    # What brings the gate sooner: the recipe and one change each, then changes to the best of
+    # those, every trial ended at its first gate pass (BUILD_NOTES, "Time to the gate").
     'time_to_gate': {'base': {'stop_at_gate': True}, 'conditions': {
         'recipe': {},
         'lr_1e-3': {'lr': 1e-3},
