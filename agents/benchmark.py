@@ -13,7 +13,8 @@ in training.
 
 For the default recipe it prints the update alone (with its mirror loss and averaged actor;
 with `--critic_layer_norm`; and with `--crossq`, in one process) against training in LP3, and
-so the share of training's wall time spent outside the updates. `--run=DIR` reads instead a
+so the share of training's wall time spent outside the updates. `--rounds=N` measures only
+the learners' updates, in N interleaved rounds. `--run=DIR` reads instead a
 run's own logs: the pauses at its evaluations (the 10 s episodes, the gate, the checkpoint)
 and their share of its wall time.
 """
@@ -46,6 +47,8 @@ def define_flags():
   flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
   flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
   flags.DEFINE_integer('threads', 1, 'torch threads of this process (the learner).')
+  flags.DEFINE_integer('rounds', 0, "With N > 0, measure only the learners' updates, in N "
+                       'interleaved rounds, and print each one\'s median and range.')
   flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses from '
                       'log.csv and eval.csv, and measure nothing.')
 
@@ -157,6 +160,29 @@ def crossq_agent():
   return agent
 
 
+def interleaved_update_ms(rounds, updates, threads):
+  """{learner: [ms an update, one per round]} of the paper's SAC and the default recipe's
+  learners. Each round measures every learner once, in turn, so that a slow spell of the
+  machine falls on all of them alike. CrossQ's runs in one process (as its screen does), at one
+  and at two torch threads; the others with the actor worker at `threads`."""
+  learners = {  # name: (its learner, with the actor worker, torch threads)
+      "the paper's SAC, actor worker": (lambda: None, True, threads),
+      "the recipe's, actor worker": (recipe_agent, True, threads),
+      "the recipe's with --critic_layer_norm, actor worker": (
+          lambda: recipe_agent(critic_layer_norm=True), True, threads),
+      "the recipe's with --crossq, one process, 1 thread": (crossq_agent, False, 1),
+      "the recipe's with --crossq, one process, 2 threads": (crossq_agent, False, 2)}
+  times = {name: [] for name in learners}
+  try:
+    for _ in range(rounds):
+      for name, (build, with_worker, learner_threads) in learners.items():
+        torch.set_num_threads(learner_threads)
+        times[name].append(1e3 / this_agent_rate(updates, with_worker, build()))
+  finally:
+    torch.set_num_threads(threads)
+  return times
+
+
 def end_to_end_rate(steps, collector, actor_gradients, lp3=False, recipe='paper'):
   """Environment steps/s of `agents.train` (one update per step) with its flags `collector`
   and `actor_gradients` ('inline' or 'process') and `recipe`'s options, from its own log's
@@ -226,6 +252,12 @@ def main(argv):
     return
   torch.set_num_threads(values.threads)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
+  if values.rounds > 0:
+    for name, times in interleaved_update_ms(values.rounds, values.updates,
+                                             values.threads).items():
+      print(f'{name + ":":52s} {np.median(times):6.2f} ms an update, median of {len(times)} '
+            f'({min(times):.2f}–{max(times):.2f})')
+    return
   ours = this_agent_rate(values.updates, with_worker=False)
   split = this_agent_rate(values.updates, with_worker=True)
   # The actor worker uses both cores: stable-baselines3 gets them too, at its better count.

@@ -32,7 +32,8 @@ def define_flags():
   agents.rollout's in one process."""
   flags.DEFINE_enum('sweep', None, list(SWEEPS), 'Which sweep to run.')
   flags.DEFINE_string('out', None, 'Storage folder of the sweep (shared on a cluster).')
-  flags.DEFINE_integer('steps', None, "Environment steps per trial (default: train's).")
+  flags.DEFINE_integer('steps', None, "Environment steps per trial (default: train's); a "
+                       'condition with its own total_steps keeps it.')
   flags.DEFINE_list('seeds', ['0', '1', '2'], 'Seeds of every condition.')
   flags.DEFINE_string('address', None, "A Ray cluster ('auto' or HOST:PORT); without it, a "
                       'local Ray instance on this machine.')

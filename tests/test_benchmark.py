@@ -88,6 +88,26 @@ app.run(b.main)
   assert '  with layer-normed critics:    400.0 updates/s (2.50 ms/update)' in done.stdout
 
 
+def test_interleaved_rounds_measure_every_learner_once_a_round_at_its_threads(monkeypatch):
+  calls = []
+
+  def rate(updates, with_worker, agent=None):
+    calls.append((agent, with_worker, torch.get_num_threads()))
+    return 1000.0 / len(calls)  # ms an update: the call's number
+
+  monkeypatch.setattr(benchmark, 'this_agent_rate', rate)
+  monkeypatch.setattr(benchmark, 'recipe_agent', lambda **overrides: ('recipe', overrides))
+  monkeypatch.setattr(benchmark, 'crossq_agent', lambda: 'crossq')
+  torch.set_num_threads(2)
+  times = benchmark.interleaved_update_ms(rounds=2, updates=10, threads=1)
+  assert torch.get_num_threads() == 1  # left at the learners' count
+  assert calls[:5] == [(None, True, 1), (('recipe', {}), True, 1),
+                       (('recipe', {'critic_layer_norm': True}), True, 1),
+                       ('crossq', False, 1), ('crossq', False, 2)]
+  assert calls[5:] == calls[:5]  # the second round, in the same order
+  assert list(times.values()) == [[1.0, 6.0], [2.0, 7.0], [3.0, 8.0], [4.0, 9.0], [5.0, 10.0]]
+
+
 def test_the_learners_it_measures_are_the_recipes_and_update():
   g = torch.Generator().manual_seed(0)
   data = (torch.randn(256, benchmark.OBS, generator=g),

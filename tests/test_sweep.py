@@ -48,6 +48,9 @@ def test_the_shipped_tables_give_valid_training_flags():
   flag_values(ray_sweep.command('/w', screens['lr_1e-3_flat_ground-seed0'])[2:])
   flat = options.from_flags(flag_values)
   assert (flat.step_height_range, flat.lr) == ((), 1e-3)
+  crossq = screens['crossq-seed0']  # its own budget, with the screens' phase ends
+  assert (crossq['total_steps'], crossq['phase_ends']) == (300_000, '30000,120000')
+  assert screens['recipe-seed0']['total_steps'] == 600_000
   with pytest.raises(ValueError, match='unknown sweep'):
     ray_sweep.trials('nope', [0])
   with pytest.raises(ValueError, match=r"may not set \['normalise'\]"):

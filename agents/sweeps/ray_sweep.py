@@ -21,7 +21,8 @@ from agents.sweeps import findings, summary
 from agents.sweeps.summary import FAILED, RESULT
 from agents.training import options
 
-# Each condition's flags, added to the sweep's `base` and the command's --steps and --seed.
+# Each condition's flags, added to the sweep's `base` and the command's --steps and --seed; a
+# condition that sets its own `total_steps` keeps it over --steps.
 SWEEPS = {
     'seeds': {'base': {}, 'conditions': {'recipe': {}}},
     # What brings the gate sooner: the recipe and one change each, then changes to the best of
@@ -38,7 +39,9 @@ SWEEPS = {
         'lr_1e-3_switch_0.8': {'lr': 1e-3, 'command_switch_probability': 0.8},
         'lr_1e-3_flat_ground': {'lr': 1e-3, 'step_height_range': ''},
         'updates_per_step_2': {'updates_per_step': 2},
-        'crossq': {'crossq': True, 'threads': 2},  # one process: both cores to torch
+        # One process, both cores to torch; a budget of what 1 h of training buys at its speed.
+        'crossq': {'crossq': True, 'threads': 2, 'total_steps': 300_000,
+                   'phase_ends': '30000,120000'},
     }},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
     # range in LP1 and LP2; E without LP2; F without LP1.
@@ -82,7 +85,7 @@ def trials(sweep, seeds, steps=None, extra=None):
                        f'(condition {condition!r}, or --seeds / --steps)')
     for seed in seeds:
       trial_flags = {**table['base'], **condition_flags, **(extra or {}), 'seed': int(seed)}
-      if steps is not None:
+      if steps is not None and 'total_steps' not in condition_flags:
         trial_flags['total_steps'] = int(steps)
       result[f'{condition}-seed{int(seed)}'] = trial_flags
   return result
