@@ -47,7 +47,7 @@ def define_flags():
   flags.DEFINE_integer('updates', 1000, 'Updates per measurement.')
   flags.DEFINE_integer('train_steps', 5000, 'Steps of the end-to-end measurement.')
   flags.DEFINE_integer('threads', 1, 'torch threads of this process (the learner).')
-  flags.DEFINE_integer('rounds', 0, "With N > 0, measure only the learners' updates, in N "
+  flags.DEFINE_integer('rounds', 0, "With N ≥ 1, measure only the learners' updates, in N "
                        'interleaved rounds, and print each one\'s median and range.')
   flags.DEFINE_string('run', None, 'A training work folder: report its evaluation pauses from '
                       'log.csv and eval.csv, and measure nothing.')
@@ -165,6 +165,8 @@ def interleaved_update_ms(rounds, updates, threads):
   learners. Each round measures every learner once, in turn, so that a slow spell of the
   machine falls on all of them alike. CrossQ's runs in one process (as its screen does), at one
   and at two torch threads; the others with the actor worker at `threads`."""
+  if rounds < 1 or updates < 1:
+    raise ValueError(f'--rounds and --updates take counts of 1 or more, got {rounds}, {updates}')
   learners = {  # name: (its learner, with the actor worker, torch threads)
       "the paper's SAC, actor worker": (lambda: None, True, threads),
       "the recipe's, actor worker": (recipe_agent, True, threads),
@@ -252,7 +254,7 @@ def main(argv):
     return
   torch.set_num_threads(values.threads)
   malloc.keep_freed_memory()  # as agents.train does; for both learners alike
-  if values.rounds > 0:
+  if values.rounds:
     for name, times in interleaved_update_ms(values.rounds, values.updates,
                                              values.threads).items():
       print(f'{name + ":":52s} {np.median(times):6.2f} ms an update, median of {len(times)} '

@@ -106,6 +106,8 @@ def test_interleaved_rounds_measure_every_learner_once_a_round_at_its_threads(mo
                        ('crossq', False, 1), ('crossq', False, 2)]
   assert calls[5:] == calls[:5]  # the second round, in the same order
   assert list(times.values()) == [[1.0, 6.0], [2.0, 7.0], [3.0, 8.0], [4.0, 9.0], [5.0, 10.0]]
+  with pytest.raises(ValueError, match='--rounds and --updates take counts of 1 or more'):
+    benchmark.interleaved_update_ms(rounds=-1, updates=10, threads=1)
 
 
 def test_the_learners_it_measures_are_the_recipes_and_update():
