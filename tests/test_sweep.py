@@ -196,6 +196,21 @@ def test_summarise_lists_every_trial_before_any_runs_and_bad_flags_fail(tmp_path
   assert bad.returncode != 0 and 'name=value' in bad.stderr
 
 
+def test_a_finished_trial_without_its_checkpoint_shows_the_steps_and_wall_it_ended_with(
+    tmp_path):
+  trial = tmp_path / 'recipe-seed0'
+  trial.mkdir()
+  (trial / 'log.csv').write_text('step,episode_return\n590,1.0\n')  # its last episode's end
+  table = {'recipe-seed0': {'seed': 0, 'total_steps': 600}}
+  assert summary.snapshot(str(tmp_path), table)['recipe-seed0'][1] == 'running'
+  (trial / ray_sweep.RESULT).write_text(json.dumps({'steps': 600, 'wall_s': 120.0}))
+  result, state = summary.snapshot(str(tmp_path), table)['recipe-seed0']
+  assert (result['steps'], result['wall_s'], state) == (600, 120.0, 'done')
+  assert '| 600 | 2 min |' in summary.write_summary(str(tmp_path), table)
+  assert [summary.steps_label(x) for x in (0, 250_000, 1_500_000, 3e6)] == [
+      '0', '250k', '1.5M', '3M']
+
+
 def test_gate_progress_reads_the_furthest_stage_and_the_first_run_from_eval_csv():
   def rows(step, verdict, run_fell):
     return [{'step': str(step), 'omega_v': omega_v, 'gate': verdict,

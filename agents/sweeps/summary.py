@@ -94,7 +94,11 @@ def snapshot(out, table):
   for name in table:
     workdir = os.path.join(out, name)
     r = trial_result(workdir)
-    states[name] = (r, 'done' if os.path.exists(os.path.join(workdir, RESULT))
+    done = os.path.join(workdir, RESULT)
+    if os.path.exists(done):  # its steps and wall time as it ended: a committed trial keeps
+      with open(done) as f:   # no checkpoint to read them from
+        r.update(json.load(f))
+    states[name] = (r, 'done' if os.path.exists(done)
                     else 'failed' if os.path.exists(os.path.join(workdir, FAILED))
                     else 'running' if r['steps'] else 'pending')
   return states
@@ -145,12 +149,20 @@ def _binned_returns(runs):
   return ((edges[1:] + edges[:-1]) / 2)[filled], curves[:, filled]
 
 
+def steps_label(steps, _position=None):
+  """A steps tick as a short label: 0, 250k, 1.5M."""
+  if abs(steps) >= 1e6:
+    return f'{steps / 1e6:g}M'
+  return f'{steps / 1e3:g}k' if steps else '0'
+
+
 def plot(out, table, path, states=None):
   """Fig. 13's layout: a panel per condition (A–F for the ablations) of the binned episode
   return against steps, mean over seeds and their range, with each seed's gate pass marked."""
   import matplotlib  # pylint: disable=import-outside-toplevel
   matplotlib.use('Agg')
   import matplotlib.pyplot as plt  # pylint: disable=import-outside-toplevel
+  import matplotlib.ticker  # pylint: disable=import-outside-toplevel
   states = snapshot(out, table) if states is None else states
   conditions = {}
   for name in table:
@@ -176,6 +188,7 @@ def plot(out, table, path, states=None):
   for column in axes.T:  # the lowest panel of each column shown carries the steps axis
     lowest = [ax for ax in column if ax.get_visible()][-1]
     lowest.xaxis.set_tick_params(labelbottom=True)
+    lowest.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(steps_label))
     lowest.set_xlabel('environment steps')
   for ax in axes[:, 0]:
     ax.set_ylabel('episode return')
