@@ -43,8 +43,8 @@ SWEEPS = {
         'crossq': {'crossq': True, 'threads': 2, 'total_steps': 300_000,
                    'phase_ends': '30000,120000'},
     }},
-    # The best screen on more seeds, up to 1M steps with LP3 from 120k as in the screens
-    # (BUILD_NOTES, "Time to the gate": seeds 0-2, then seeds 3 and 4 held out).
+    # The best screen on more seeds, LP3 from 120k as in the screens, each trial ended at its
+    # first pass (BUILD_NOTES, "Time to the gate": seeds 0-2, then seeds 3 and 4 held out).
     'time_to_gate_confirm': {'base': {'stop_at_gate': True, 'phase_ends': '30000,120000'},
                              'conditions': {'lr_1e-3': {'lr': 1e-3}}},
     # Fig. 13 with the paper's definitions: A the recipe; B without 1/(1+ω_v); C, D a fixed ω_v
