@@ -455,6 +455,17 @@ def test_phase_ends_set_where_lp3_starts(tmp_path, caplog):
   assert changes and changes[-1][2] == 'LP3'
   for (step, old, new), before in zip(changes, [0] + [c[0] for c in changes]):
     assert (old, new) == (phase(before), phase(step))
+  # With the ends given, --total_steps sets only where the run stops: a longer run is the
+  # same run up to there.
+  run_in_process(tmp_path / 'longer', total_steps=450, phase_ends=['20', '100'],
+                 curriculum='scaled')
+  def learning(workdir):  # log.csv's rows of episodes ended before step 300, less the clock
+    with open(workdir / 'log.csv') as f:
+      return [{k: v for k, v in r.items() if k not in ('wall_s', 'updates_per_s')}
+              for r in csv.DictReader(f) if int(r['step']) < 300]
+  rows = learning(tmp_path)
+  assert rows[-1]['phase'] == 'LP3' and rows[-1]['critic_loss']  # it learnt in LP3
+  assert learning(tmp_path / 'longer') == rows
   for schedule in ('paper', 'scaled'):  # the ends replace either schedule
     args = paper_options(total_steps=3_000_000, curriculum=schedule,
                               phase_ends=(150_000, 600_000))
