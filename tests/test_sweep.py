@@ -207,6 +207,9 @@ def test_a_finished_trial_without_its_checkpoint_shows_the_steps_and_wall_it_end
   result, state = summary.snapshot(str(tmp_path), table)['recipe-seed0']
   assert (result['steps'], result['wall_s'], state) == (600, 120.0, 'done')
   assert '| 600 | 2 min |' in summary.write_summary(str(tmp_path), table)
+
+
+def test_the_figures_steps_ticks_read_in_thousands_and_millions():
   assert [summary.steps_label(x) for x in (0, 250_000, 1_500_000, 3e6)] == [
       '0', '250k', '1.5M', '3M']
 

@@ -95,10 +95,11 @@ def snapshot(out, table):
     workdir = os.path.join(out, name)
     r = trial_result(workdir)
     done = os.path.join(workdir, RESULT)
-    if os.path.exists(done):  # its steps and wall time as it ended: a committed trial keeps
-      with open(done) as f:   # no checkpoint to read them from
+    finished = os.path.exists(done)
+    if finished:  # its steps and wall time as it ended: a committed trial keeps no checkpoint
+      with open(done) as f:
         r.update(json.load(f))
-    states[name] = (r, 'done' if os.path.exists(done)
+    states[name] = (r, 'done' if finished
                     else 'failed' if os.path.exists(os.path.join(workdir, FAILED))
                     else 'running' if r['steps'] else 'pending')
   return states
