@@ -26,7 +26,7 @@ from agents.learner.actor_worker import Updates
 from agents.learner.reference import f_sym, sample
 from agents.learner.replay import Replay
 from agents.learner.sac import SAC, Actor, Config
-from agents.records import checkpoint
+from agents.records import checkpoint, machine
 from agents.training import loop, options
 from agents.training.collector import ActorCopy, Collector, CollectorProcess, unpack
 from biped_suite import curriculum, rewards
@@ -121,6 +121,21 @@ def test_the_first_actor_to_pass_the_gate_is_kept_with_its_time_to_gate(tmp_path
   assert best.meta['config']['total_steps'] == 500
   state = checkpoint.load(str(tmp_path / 'checkpoint.pt'))
   assert state['time_to_gate']['steps'] == int(second['step'])
+
+
+def test_the_best_policys_sidecar_names_every_cpu_that_trained_it(tmp_path, monkeypatch):
+  passes = []
+  monkeypatch.setattr(gate, 'evaluate_actor', lambda *args, **kwargs: (
+      [gate.Check('walk', 'default', bool(passes), 'synthetic')], bool(passes)))
+  run_in_process(tmp_path, total_steps=150, eval_every=50, gate=True)
+  here = machine.cpu()
+  assert checkpoint.load(str(tmp_path / 'checkpoint.pt'))['cpus'] == [here]
+  passes.append(True)  # resumed on another machine, where the gate then passes
+  monkeypatch.setattr(machine, 'cpu', lambda: 'Other CPU, torch kernels AVX512')
+  run_in_process(tmp_path, total_steps=300, eval_every=50, gate=True, resume=True)
+  cpus = [here, 'Other CPU, torch kernels AVX512']
+  assert policy.load(str(tmp_path / loop.BEST)).meta['cpus'] == cpus
+  assert checkpoint.load(str(tmp_path / 'checkpoint.pt'))['cpus'] == cpus
 
 
 def test_stop_at_gate_ends_the_run_at_the_first_pass_with_a_checkpoint(tmp_path, monkeypatch):

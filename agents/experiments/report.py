@@ -2,11 +2,9 @@
 
 import importlib.metadata
 import os
-import platform
-
-import torch
 
 from agents.experiments import command_sweep, energy, noise_robustness, steps, transition
+from agents.records import machine
 from biped_suite import gait, noise as noise_groups, suite
 
 EXPERIMENTS = {'sweep': command_sweep, 'energy': energy, 'noise': noise_robustness, 'steps': steps,
@@ -87,15 +85,10 @@ def software_line(versions):
 
 
 def cpu_line(cpuinfo='/proc/cpuinfo'):
-  """The report's line naming the CPU and the vector extension torch's kernels use there. They
+  """The report's line naming the CPU and the vector extension torch's kernels use. They
   set how float32 sums round, and the gaits' chaos carries a last-bit difference into every
   trial: the numbers repeat exactly only on the CPU that made them (README, *Set-up*)."""
-  model = platform.processor() or platform.machine()
-  if os.path.exists(cpuinfo):
-    with open(cpuinfo) as f:
-      names = [line.split(':', 1)[1].strip() for line in f if line.startswith('model name')]
-    model = names[0] if names else model
-  return f'CPU: {model}, torch kernels {torch.backends.cpu.get_cpu_capability()}.'
+  return f'CPU: {machine.cpu(cpuinfo)}.'
 
 
 def _step_text(mm):

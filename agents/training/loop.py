@@ -25,7 +25,7 @@ from agents.learner.actor_worker import ActorWorker, Updates
 from agents.learner.crossq import CrossQ
 from agents.learner.replay import Replay
 from agents.learner.sac import SAC, Config
-from agents.records import checkpoint, csv_log
+from agents.records import checkpoint, csv_log, machine
 from agents.records.progress import Clock, ProgressLine, training_status
 from agents.training import options
 from agents.training.collector import Collector, CollectorProcess, unpack
@@ -302,6 +302,10 @@ class Run:
     self.step, self.episode = state.get('step', 0), state.get('episode', 0)
     self.last_eval = state.get('last_eval', self.step)
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
+    # The CPUs that trained it, in order of first use: its wall times compare only on one.
+    self.cpus = state.get('cpus', [])
+    if machine.cpu() not in self.cpus:
+      self.cpus.append(machine.cpu())
     self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
     self.clock = Clock(state.get('wall_s', 0.0))  # before the second processes start
     try:
@@ -364,12 +368,12 @@ class Run:
     if due(self.step, self.last_eval, self.args.eval_every, final):
       self.time_to_gate = evaluate_and_gate(self.agent, self.args, self.run_config, self.step,
                                             self.phase.name, self.time_to_gate, self.clock.wall_s(),
-                                            self.files.eval_log)
+                                            self.cpus, self.files.eval_log)
       self.last_eval = self.step
     if due(self.step, self.last_checkpoint, self.args.checkpoint_every, final or self.done()):
       self.files.save_checkpoint(self.stepper.replay, self.agent.evaluated_actor, {
           'agent': self.agent.state_dict(), 'step': self.step, 'episode': self.episode,
-          'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate,
+          'last_eval': self.last_eval, 'time_to_gate': self.time_to_gate, 'cpus': self.cpus,
           'wall_s': self.clock.wall_s(), 'config': self.run_config,
           'torch_rng': torch.get_rng_state(), **self.stepper.collector.state()})
       self.last_checkpoint = self.step
@@ -422,11 +426,12 @@ def due(step, last, every, final):
   return step - last >= every or (final and last < step)
 
 
-def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, wall_s,
+def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, wall_s, cpus,
                       eval_log):
   """One evaluation at `step`: the gate on the actor until one has passed (then its
-  `best.safetensors`), and one 10 s episode per EVAL_COMMANDS, into `eval_log`. Returns the
-  run's time_to_gate, None until the gate has passed."""
+  `best.safetensors`, whose sidecar names the `cpus` that trained it), and one 10 s episode
+  per EVAL_COMMANDS, into `eval_log`. Returns the run's time_to_gate, None until the gate has
+  passed."""
   verdict = ''
   if args.gate and time_to_gate is None:
     checks, passed = gate.evaluate_actor(agent.evaluated_actor, run_config, workers=1,
@@ -438,7 +443,7 @@ def evaluate_and_gate(agent, args, run_config, step, phase_name, time_to_gate, w
     if passed:
       time_to_gate = {'steps': step, 'wall_s': round(wall_s)}
       policy.save(os.path.join(args.workdir, BEST), agent.evaluated_actor, run_config,
-                  {'time_to_gate': time_to_gate, 'gate': gate.table(checks)})
+                  {'time_to_gate': time_to_gate, 'cpus': cpus, 'gate': gate.table(checks)})
       logging.info('step %d: the gate passes; %s written', step, BEST)
   for command, result in evaluate(agent, args):
     eval_log.write(dict(step=step, phase=phase_name, omega_v=command, distance=result.distance,
