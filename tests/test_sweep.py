@@ -21,7 +21,7 @@ from agents.training import loop, options
 pytest.importorskip('ray')
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAST = {'learning_starts': 100, 'checkpoint_every': 100, 'eval_every': 300,
+FAST = {'learning_starts': 100, 'checkpoint_every': 100, 'eval_every': 10**6,
         'replay_size': 5000, 'gate': False}
 
 
@@ -78,30 +78,6 @@ def training_processes(workdir):
   return found
 
 
-def test_a_tiny_sweep_runs_every_trial_and_a_rerun_keeps_them(tmp_path, monkeypatch, capsys):
-  tiny_sweep(monkeypatch, {'plain': {}, 'B': {'normalise': False}})
-  start = time.monotonic()
-  results = ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0,
-                                cpus_per_trial=1)
-  took = time.monotonic() - start
-  assert sorted(results) == ['B-seed0', 'plain-seed0']
-  # The progress (and the summary) is refreshed once at the start and as each trial ends, not
-  # at every poll.
-  refreshes = capsys.readouterr().out.count('[sweep] plain-seed0:')
-  assert refreshes <= 3 < took, (refreshes, took)
-  assert all(r['steps'] == 400 and len(r['distances']) == 3 for r in results.values())
-  summary = (tmp_path / 'summary.md').read_text()
-  assert summary.count('| done |') == 2 and '| B | 0 | 400 |' in summary
-  assert (tmp_path / 'fig13.png').read_bytes()[:4] == b'\x89PNG'
-  config = json.loads((tmp_path / 'B-seed0' / 'config.json').read_text())
-  assert config['normalise'] is False and config['total_steps'] == 400
-  stamp = os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt')
-  assert ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=400, poll=1.0) == results
-  assert os.path.getmtime(tmp_path / 'plain-seed0' / 'checkpoint.pt') == stamp
-  with pytest.raises(ValueError, match='other settings'):
-    ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=500)
-
-
 def test_a_sweep_resumes_after_an_option_is_added_only_at_its_paper_value(tmp_path):
   defaults = options.RunOptions().recorded()
   settings = {'sweep': 'seeds', 'seeds': [0], 'steps': None, 'train_flags': {},
@@ -115,10 +91,12 @@ def test_a_sweep_resumes_after_an_option_is_added_only_at_its_paper_value(tmp_pa
     ray_sweep.check_settings(str(tmp_path), {**settings, 'steps': 1000})
 
 
-def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one_and_a_failing_one_is_marked(
-    tmp_path, monkeypatch):
-  # 'killed' and 'reference': the same flags, the same seed; 'bad' fails at once, every try.
-  tiny_sweep(monkeypatch, {'killed': {}, 'reference': {}, 'bad': {'hip_spring': 'nonsense'}})
+def test_a_sweep_runs_its_trials_retries_a_killed_one_to_the_uninterrupted_run_and_marks_a_failure(
+    tmp_path, monkeypatch, capsys):
+  # 'killed' and 'reference': the same flags (a condition's), the same seed; 'bad' fails at
+  # once, every try.
+  tiny_sweep(monkeypatch, {'killed': {'normalise': False}, 'reference': {'normalise': False},
+                           'bad': {'hip_spring': 'nonsense'}})
   victim = str(tmp_path / 'killed-seed0')
   killed = []
 
@@ -133,20 +111,31 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one_and_a_failin
       time.sleep(0.05)
   watcher = threading.Thread(target=kill_midway)
   watcher.start()
+  start = time.monotonic()
   try:
     with pytest.raises(ray_sweep.SweepFailed, match='1 of 3 trials failed: bad-seed0'):
       ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1000, retries=1, poll=1.0,
                           cpus_per_trial=1)  # side by side: less idle time
   finally:
     watcher.join()
+  took = time.monotonic() - start
   assert killed, 'the trial was never killed'
+  # The progress (and the summary) is refreshed once at the start and as each trial ends, not
+  # at every poll.
+  refreshes = capsys.readouterr().out.count('[sweep] reference-seed0:')
+  assert refreshes <= 4 < took, (refreshes, took)
   results = {name: json.loads((tmp_path / name / ray_sweep.RESULT).read_text())
              for name in ('killed-seed0', 'reference-seed0')}
   assert results['killed-seed0']['steps'] == results['reference-seed0']['steps'] == 1000
+  assert all(len(r['distances']) == 3 for r in results.values())
+  config = json.loads((tmp_path / 'reference-seed0' / 'config.json').read_text())
+  assert config['normalise'] is False and config['total_steps'] == 1000
   assert 'agents.train exited with' in json.loads(
       (tmp_path / 'bad-seed0' / ray_sweep.FAILED).read_text())['error']
   summary = (tmp_path / 'summary.md').read_text()
   assert '| reference | 0 | 1,000 |' in summary and summary.count('| failed |') == 1
+  assert summary.count('| done |') == 2
+  assert (tmp_path / 'fig13.png').read_bytes()[:4] == b'\x89PNG'
   assert 'resumed at step' in (tmp_path / 'killed-seed0' / 'train.log').read_text()
   a = checkpoint.load(str(tmp_path / 'killed-seed0' / 'checkpoint.pt'))['agent']
   b = checkpoint.load(str(tmp_path / 'reference-seed0' / 'checkpoint.pt'))['agent']
@@ -154,6 +143,15 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_one_and_a_failin
   for key in a:
     if isinstance(a[key], torch.Tensor):
       assert torch.equal(a[key], b[key]), key
+  # A rerun keeps the finished trials and tries the failed one again; other settings refuse.
+  stamp = os.path.getmtime(tmp_path / 'reference-seed0' / 'checkpoint.pt')
+  with pytest.raises(ray_sweep.SweepFailed, match='1 of 3 trials failed: bad-seed0'):
+    ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1000, retries=0, poll=1.0)
+  assert os.path.getmtime(tmp_path / 'reference-seed0' / 'checkpoint.pt') == stamp
+  assert json.loads((tmp_path / 'reference-seed0' / ray_sweep.RESULT).read_text()) == (
+      results['reference-seed0'])
+  with pytest.raises(ValueError, match='other settings'):
+    ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1100)
 
 
 def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):

@@ -624,7 +624,7 @@ def test_the_collectors_actions_and_f_sym_rewards_are_the_torch_actors():
 def test_gating_changes_no_training_number(tmp_path):
   """The gate loads policy files, which builds networks; the run's random state must not see it."""
   for gate_on in (True, False):
-    run_in_process(tmp_path / str(gate_on), total_steps=400, eval_every=100, gate=gate_on)
+    run_in_process(tmp_path / str(gate_on), total_steps=400, eval_every=200, gate=gate_on)
   gated = checkpoint.load(str(tmp_path / 'True' / 'checkpoint.pt'))
   plain = checkpoint.load(str(tmp_path / 'False' / 'checkpoint.pt'))
   assert torch.equal(gated['torch_rng'], plain['torch_rng'])
