@@ -751,9 +751,12 @@ def test_resume_reads_a_checkpoint_written_before_newer_options(tmp_path):
     del state['config'][name]
   for phase in state['config']['phases']:
     del phase['command_switch_probability']
+  del state['cpus']
   checkpoint.save(path, state)
   run_in_process(tmp_path, total_steps=300, resume=True, step_height_range=(0.0, 0.01))
-  assert checkpoint.load(path)['step'] == 300
+  state = checkpoint.load(path)
+  assert state['step'] == 300
+  assert state['cpus'] == [loop.UNRECORDED, machine.cpu()]  # its first steps' CPU is unknown
 
 
 def test_resume_gives_old_phases_the_runs_low_command_share(tmp_path):

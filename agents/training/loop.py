@@ -32,6 +32,7 @@ from agents.training.collector import Collector, CollectorProcess, unpack
 from biped_suite import curriculum, suite
 
 EVAL_COMMANDS = (0.0, 1.0, 2.5)
+UNRECORDED = 'not recorded'  # the CPUs of a checkpoint written before a run kept them
 LOG_FIELDS = ('step', 'phase', 'episode', 'omega_v', 'episode_return', 'episode_length',
               'mean_abs_x_dot', 'fell', 'critic_loss', 'actor_loss', 'q', 'entropy', 'alpha',
               'updates_per_s', 'wall_s')
@@ -302,8 +303,9 @@ class Run:
     self.step, self.episode = state.get('step', 0), state.get('episode', 0)
     self.last_eval = state.get('last_eval', self.step)
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
-    # The CPUs that trained it, in order of first use: its wall times compare only on one.
-    self.cpus = state.get('cpus', [])
+    # The CPUs that trained it, in order of first use: its wall times compare only on one. A
+    # checkpoint written before they were recorded names its CPU UNRECORDED.
+    self.cpus = state.get('cpus', [UNRECORDED] if state else [])
     if machine.cpu() not in self.cpus:
       self.cpus.append(machine.cpu())
     self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
