@@ -1,1 +1,2 @@
-"""What runs write: atomic files, CSV logs, checkpoints, and the progress line."""
+"""What runs write: atomic files, CSV logs, checkpoints, the progress line, and the CPU they
+ran on."""
