@@ -305,9 +305,9 @@ class Run:
     self.time_to_gate = state.get('time_to_gate')  # {'steps', 'wall_s'} of the first pass
     # The CPUs that trained it, in order of first use: its wall times compare only on one. A
     # checkpoint written before they were recorded names its CPU UNRECORDED.
-    self.cpus = state.get('cpus', [UNRECORDED] if state else [])
-    if machine.cpu() not in self.cpus:
-      self.cpus.append(machine.cpu())
+    self.cpus, here = state.get('cpus', [UNRECORDED] if state else []), machine.cpu()
+    if here not in self.cpus:
+      self.cpus.append(here)
     self.files = RunFiles(args.workdir, self.run_config, self.step if state else None)
     self.clock = Clock(state.get('wall_s', 0.0))  # before the second processes start
     try:
