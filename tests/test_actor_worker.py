@@ -58,8 +58,8 @@ def _trained(agent, target_in, updates):
 @pytest.mark.parametrize('target_in', ['worker', 'here'])
 @pytest.mark.parametrize('config', [
     Config(batch_size=32),
-    Config(batch_size=32, autotune=True, symmetry_loss_weight=0.15),
-], ids=['plain', 'tuned_mirror'])
+    Config(batch_size=32, autotune=True, symmetry_loss_weight=0.15, critic_layer_norm=True),
+], ids=['plain', 'tuned_mirror_norm'])
 def test_updates_with_a_worker_equal_inline_updates_bit_for_bit(config, target_in):
   inline, split = trained(config), trained(config, target_in)
   assert torch.equal(inline[0], split[0])

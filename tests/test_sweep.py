@@ -21,8 +21,10 @@ from agents.training import loop, options
 pytest.importorskip('ray')
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Small trials, the actor's half of the update inline (the same numbers as the default second
+# process, test_train.py checks; its start would add about 3 s to every trial).
 FAST = {'learning_starts': 100, 'checkpoint_every': 100, 'eval_every': 10**6,
-        'replay_size': 5000, 'gate': False}
+        'replay_size': 5000, 'gate': False, 'actor_gradients': 'inline'}
 
 
 def test_the_shipped_tables_give_valid_training_flags():
@@ -91,6 +93,7 @@ def test_a_sweep_resumes_after_an_option_is_added_only_at_its_paper_value(tmp_pa
     ray_sweep.check_settings(str(tmp_path), {**settings, 'steps': 1000})
 
 
+@pytest.mark.sweep
 def test_a_sweep_runs_its_trials_retries_a_killed_one_to_the_uninterrupted_run_and_marks_a_failure(
     tmp_path, monkeypatch, capsys):
   # 'killed' and 'reference': the same flags (a condition's), the same seed; 'bad' fails at
@@ -154,6 +157,7 @@ def test_a_sweep_runs_its_trials_retries_a_killed_one_to_the_uninterrupted_run_a
     ray_sweep.run_sweep('tiny', str(tmp_path), seeds=[0], steps=1100)
 
 
+@pytest.mark.sweep
 def test_a_killed_driver_restarts_and_continues_the_unfinished_trials(tmp_path):
   out = tmp_path / 'sweep'
   args = [sys.executable, '-m', 'agents.sweep', '--sweep=seeds', f'--out={out}',

@@ -32,9 +32,11 @@ from agents.training.collector import ActorCopy, Collector, CollectorProcess, un
 from biped_suite import curriculum, rewards
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# The paper's options at a small scale.
+# The paper's options at a small scale, the actor's half of the update inline: the second
+# process gives the same numbers (test_second_processes_give_the_inline_run_exactly,
+# test_the_loop_is_plain_sac) and would add its start, about 3 s, to every run here.
 FAST = dict(options.PAPER, learning_starts=100, checkpoint_every=150, eval_every=10**9,
-            replay_size=5000, progress_every=0.5, gate=False)
+            replay_size=5000, progress_every=0.5, gate=False, actor_gradients='inline')
 
 
 def paper_options(**overrides):
@@ -514,7 +516,7 @@ def test_lp3_omega_v_range_sets_lp3_alone(tmp_path):
 @pytest.mark.parametrize('actor_gradients, symmetry, updates_per_step, n_step, layer_norm', [
     ('inline', 'reward', 1, 1, False), ('process', 'reward', 1, 1, False),
     ('process', 'loss', 1, 1, False), ('process', 'loss', 2, 3, False),
-    ('process', 'loss', 1, 1, True)])
+    ('inline', 'loss', 1, 1, True)])  # the worker with layer norm: test_actor_worker.py
 def test_the_loop_is_plain_sac(tmp_path, actor_gradients, symmetry, updates_per_step, n_step,
                                layer_norm):
   """The overlapped loop (the next step during the update, the next batch drawn while the
@@ -726,7 +728,7 @@ def test_resume_continues_the_recorded_run_whatever_the_recipe(tmp_path):
   """--resume takes every option not given from the checkpoint: a run of the paper's recipe
   continues as one without --recipe=paper."""
   common = ['--learning_starts=100', '--checkpoint_every=100', '--eval_every=1000000',
-            '--replay_size=5000', '--nogate']
+            '--replay_size=5000', '--nogate', '--actor_gradients=inline']
   binary = [sys.executable, '-m', 'agents.train', f'--workdir={tmp_path}', *common]
   subprocess.run(binary + ['--recipe=paper', '--total_steps=200'], cwd=ROOT, check=True,
                  capture_output=True)
