@@ -30,6 +30,7 @@ FAST = {'learning_starts': 100, 'checkpoint_every': 100, 'eval_every': 10**6,
 def test_the_shipped_tables_give_valid_training_flags():
   ablations = ray_sweep.trials('ablations', [0, 1], steps=1000)
   assert list(ablations)[:2] == ['A-seed0', 'A-seed1'] and len(ablations) == 12
+  assert ray_sweep.seed_major(ablations) == [f'{c}-seed{s}' for s in (0, 1) for c in 'ABCDEF']
   assert ablations['B-seed1'] == {'curriculum': 'scaled', 'normalise': False, 'seed': 1,
                                   'total_steps': 1000}
   assert ablations['D-seed0']['fixed_omega_v_range'] == '1.5,2.5'

@@ -95,6 +95,13 @@ def trials(sweep, seeds, steps=None, extra=None):
   return result
 
 
+def seed_major(table):
+  """The trials of `table` in the order they are started: every condition's first seed, then
+  every condition's second, and so on, so that a sweep stopped part way has read each
+  condition on the same seeds."""
+  return sorted(table, key=lambda name: table[name]['seed'])  # stable: conditions keep order
+
+
 def command(workdir, trial_flags):
   """The `agents.train` command line of one trial."""
   args = [sys.executable, '-m', 'agents.train', f'--workdir={workdir}', '--resume']
@@ -201,8 +208,8 @@ def run_sweep(sweep, out, seeds, steps=None, extra=None, address=None, cpus_per_
                         retry_exceptions=[TrialFailed])(run_trial)
     final_gate = SWEEPS[sweep].get('final_gate', False)
     workers = max(1, int(cpus_per_trial))
-    pending = {remote.remote(os.path.join(out, name), trial_flags, final_gate, workers): name
-               for name, trial_flags in table.items()}
+    pending = {remote.remote(os.path.join(out, name), table[name], final_gate, workers): name
+               for name in seed_major(table)}
     results, failed = {}, {}
     refreshed = None
     while pending:
