@@ -195,7 +195,7 @@ def test_the_binary_exits_1_on_a_failing_policy_and_2_on_bad_input():
     assert_one_line_error(evaluate_binary(*args), message)
 
 
-SEED_0_BEST = os.path.join(ROOT, 'results', 'seeds', 'seed_0', 'best.safetensors')
+SEED_0_BEST = os.path.join(ROOT, 'results', 'seeds_lp3_at_600k', 'seed_0', 'best.safetensors')
 
 
 def write_checkpoint(path, learner, average=None, config=None):

@@ -1,5 +1,6 @@
-"""The shipped policy is the committed seed that the shipping rule ranks first, and it walks 30 m
-at ω_v = 0 and runs 30 m at ω_v = 2.5 (short, deterministic)."""
+"""The shipped policy is the committed seed that the shipping rule ranks first among those with a
+report (the seeds of --recipe=lp3_at_600k), and it walks 30 m at ω_v = 0 and runs 30 m at
+ω_v = 2.5 (short, deterministic)."""
 
 import csv
 import json
@@ -13,7 +14,7 @@ from agents.training import options
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 POLICY = os.path.join(ROOT, 'agents', 'pretrained', 'policy.safetensors')
-SEEDS = os.path.join(ROOT, 'results', 'seeds')
+SEEDS = os.path.join(ROOT, 'results', 'seeds_lp3_at_600k')
 
 
 def _rows(path):
@@ -49,8 +50,9 @@ def test_the_shipped_policy_is_the_seed_that_the_shipping_rule_ranks_first():
   with open(os.path.join(SEEDS, best, 'best.json')) as f:
     assert sidecar == json.load(f)
   assert sidecar['time_to_gate']['steps'] > 0
-  # A from-scratch bare command: the defaults, at its seed.
-  assert options.from_recorded(sidecar['config']) == options.RunOptions(seed=int(best[5:]))
+  # A from-scratch bare command of its recipe, at its seed.
+  assert options.from_recorded(sidecar['config']) == options.RunOptions(
+      **{**options.recipe('lp3_at_600k'), 'seed': int(best[5:])})
 
 
 @pytest.fixture(scope='module')

@@ -41,15 +41,9 @@ def test_the_shipped_tables_give_valid_training_flags():
       for flag in trial_flags:
         assert flag in train.FLAGS, f'{name}: agents.train has no --{flag}'
       # Its command line parses into options whose curriculum builds.
-      flag_values = flags.FlagValues()
-      options.define_flags(flag_values)
-      flag_values(ray_sweep.command('/w', trial_flags)[2:])
-      loop.build_curriculum(options.from_flags(flag_values))
+      loop.build_curriculum(_trial_options(trial_flags))
   screens = ray_sweep.trials('time_to_gate', [0], steps=600_000)
-  flag_values = flags.FlagValues()
-  options.define_flags(flag_values)
-  flag_values(ray_sweep.command('/w', screens['lr_1e-3_flat_ground-seed0'])[2:])
-  flat = options.from_flags(flag_values)
+  flat = _trial_options(screens['lr_1e-3_flat_ground-seed0'])
   assert (flat.step_height_range, flat.lr) == ((), 1e-3)
   crossq = screens['crossq-seed0']  # its own budget, with the screens' phase ends
   assert (crossq['total_steps'], crossq['phase_ends']) == (300_000, '30000,120000')
@@ -62,6 +56,38 @@ def test_the_shipped_tables_give_valid_training_flags():
     ray_sweep.trials('seeds', [0], extra={'seed': 3})
   with pytest.raises(ValueError, match='no seeds'):
     ray_sweep.trials('seeds', [])
+
+
+@pytest.mark.parametrize('study', ['time_to_gate', 'time_to_gate_confirm',
+                                   'time_to_gate_heldout'])
+def test_the_committed_studies_are_what_their_tables_run_today(study):
+  """A sweep's table keeps giving the options its committed trials were run with, whatever
+  the defaults have become since."""
+  folder = os.path.join(ROOT, 'results', 'studies', study)
+  with open(os.path.join(folder, ray_sweep.SETTINGS)) as f:
+    settings = json.load(f)
+  table = ray_sweep.trials(settings['sweep'], settings['seeds'], settings['steps'],
+                           settings['train_flags'])
+  committed = [name for name in table if os.path.isdir(os.path.join(folder, name))]
+  assert committed
+  for name in committed:
+    with open(os.path.join(folder, name, 'config.json')) as f:
+      recorded = options.from_recorded(json.load(f))
+    assert _defining(_trial_options(table[name])) == _defining(recorded), name
+
+
+def _trial_options(trial_flags):
+  """The `RunOptions` that a trial's `agents.train` command line parses into."""
+  flag_values = flags.FlagValues()
+  options.define_flags(flag_values)
+  flag_values(ray_sweep.command('/w', trial_flags)[2:])
+  return options.from_flags(flag_values)
+
+
+def _defining(run_options):
+  """The options that define what a run computes (not how fast, nor where it writes)."""
+  return {name: value for name, value in run_options.recorded().items()
+          if options.FIELDS[name].metadata['group'] == options.RESULT}
 
 
 def tiny_sweep(monkeypatch, conditions):

@@ -643,11 +643,15 @@ def parse(*argv):
   return options.from_flags(values)
 
 
-def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_both():
+def test_the_default_recipe_and_the_others_are_one_flag_apart_and_flags_override_them():
   default = options.RunOptions()
   assert parse('--workdir=w') == dataclasses.replace(default, workdir='w')
   assert parse('--workdir=w', '--recipe=paper') == dataclasses.replace(default, workdir='w',
                                                                        **options.PAPER)
+  older = parse('--recipe=lp3_at_600k')
+  assert (older.lr, older.phase_ends) == (3e-4, (150_000, 600_000))
+  assert older == dataclasses.replace(default, lr=3e-4, phase_ends=(150_000, 600_000))
+  assert (default.lr, default.phase_ends, options.PAPER['lr']) == (1e-3, (30_000, 120_000), 3e-4)
   assert options.recipe('paper')['phase_ends'] == () and default.total_steps == 3_000_000
   # A flag given wins over its recipe, even at the paper's value.
   assert parse('--forward_threshold=0').forward_threshold == 0.0
@@ -655,7 +659,8 @@ def test_the_default_recipe_and_the_paper_are_one_flag_apart_and_flags_override_
   assert parse('--recipe=paper', '--initial_speed=0.5').initial_speed == 0.5
   assert parse('--step_height_range=0,0.01').step_height_range == (0.0, 0.01)
   # The recipe's phase ends keep their shares of a run of another length; a flag still wins.
-  assert parse('--total_steps=1000000').phase_ends == (50_000, 200_000)
+  assert parse('--total_steps=1000000').phase_ends == (10_000, 40_000)
+  assert parse('--recipe=lp3_at_600k', '--total_steps=1000000').phase_ends == (50_000, 200_000)
   assert parse('--total_steps=900', '--phase_ends=100,200').phase_ends == (100, 200)
   assert parse('--recipe=paper', '--total_steps=900').phase_ends == ()
   # A start speed given replaces the recipe's range; both given are refused.

@@ -25,9 +25,10 @@ from agents.training import options
 # condition that sets its own `total_steps` keeps it over --steps.
 SWEEPS = {
     'seeds': {'base': {}, 'conditions': {'recipe': {}}},
-    # What brings the gate sooner: the recipe and one change each, then changes to the best of
-    # those, every trial ended at its first gate pass (BUILD_NOTES, "Time to the gate").
-    'time_to_gate': {'base': {'stop_at_gate': True}, 'conditions': {
+    # What brings the gate sooner: the recipe lp3_at_600k and one change each, then changes to
+    # the best of those, every trial ended at its first gate pass (BUILD_NOTES, "Time to the
+    # gate").
+    'time_to_gate': {'base': {'recipe': 'lp3_at_600k', 'stop_at_gate': True}, 'conditions': {
         'recipe': {},
         'lr_1e-3': {'lr': 1e-3},
         'n_step_3': {'n_step': 3},

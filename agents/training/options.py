@@ -38,7 +38,7 @@ class RunOptions:
       'scaled', 'paper: Table 2 at its step counts (LP1 to 0.5M, LP2 to 3M, then LP3); '
       'scaled: the same phase shares stretched to --total_steps.', choices=('paper', 'scaled'))
   phase_ends: tuple = option(
-      (150_000, 600_000), 'lp1_end,lp2_end [steps]: LP1 ends and LP2 ends (LP3 starts) at '
+      (30_000, 120_000), 'lp1_end,lp2_end [steps]: LP1 ends and LP2 ends (LP3 starts) at '
       "these steps, and LP3 runs to --total_steps, in place of --curriculum's schedule; not "
       'given, they keep their shares of another --total_steps.')
   symmetry: str = option(
@@ -57,7 +57,7 @@ class RunOptions:
   n_step: int = option(
       1, 'Transitions of one episode whose discounted rewards each TD target sums before it '
       'bootstraps (1: one-step SAC, the paper).')
-  lr: float = option(Config.actor_lr, 'Adam learning rate of actor and critics.')
+  lr: float = option(1e-3, 'Adam learning rate of actor and critics.')
   critic_layer_norm: bool = option(
       Config.critic_layer_norm, "Normalise each hidden layer of the critics over its units "
       'before the ReLU (layer normalisation without gain or bias).')
@@ -187,12 +187,16 @@ SPEED_OPTIONS = frozenset(name for name, field in FIELDS.items()
 
 # §2.3 and Table 2 read literally, where the project's recipe (the defaults above) differs.
 # Why each default differs, and the study that chose it: BUILD_NOTES, "The recipe's studies in
-# one table".
+# one table" and "Time to the gate".
 PAPER = dict(total_steps=10_000_000, curriculum='paper', phase_ends=(), symmetry='reward',
              forward_threshold=0.0, low_command_probability=0.0, step_height_range=(),
              initial_speed_range=(), lp3_omega_v_range=(), command_switch_probability=0.0,
-             command_switch_from='LP1', fall_penalty=0.0, actor_average_rate=0.0)
-RECIPES = {'default': {}, 'paper': PAPER}
+             command_switch_from='LP1', fall_penalty=0.0, actor_average_rate=0.0,
+             lr=Config.actor_lr)
+# The defaults with the paper's learning rate and LP3 from 600k steps: the recipe of the
+# shipped policy and of the time-to-gate screens.
+LP3_AT_600K = dict(lr=Config.actor_lr, phase_ends=(150_000, 600_000))
+RECIPES = {'default': {}, 'paper': PAPER, 'lp3_at_600k': LP3_AT_600K}
 
 
 def recipe(name, total_steps=None):
@@ -223,13 +227,16 @@ def define_flags(flag_values):
   from absl import flags  # pylint: disable=g-import-not-at-top
   flags.DEFINE_enum('recipe', 'default', list(RECIPES),
                     "default: the project's recipe, the defaults below; paper: §2.3 and Table 2 "
-                    'read literally, the values each option names as the paper\'s. A flag given '
-                    'overrides its recipe.', flag_values=flag_values)
+                    "read literally; lp3_at_600k: the defaults with the paper's learning rate "
+                    'and LP3 from 600k steps. Each option names its values in the other '
+                    'recipes; a flag given overrides its recipe.', flag_values=flag_values)
   for name, field in FIELDS.items():
     meta = field.metadata
     help_text = meta['help']
-    if name in PAPER:
-      help_text += f' [--recipe=paper: {_flag_text(PAPER[name]) or "empty"}]'
+    named = [f'--recipe={recipe_name}: {_flag_text(values[name]) or "empty"}'
+             for recipe_name, values in RECIPES.items() if name in values]
+    if named:
+      help_text += f' [{"; ".join(named)}]'
     kwargs = dict(name=name, default=field.default, help=help_text, flag_values=flag_values)
     if meta['choices']:
       flags.DEFINE_enum(enum_values=list(meta['choices']), **kwargs)
