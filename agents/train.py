@@ -1,5 +1,6 @@
 r"""Trains SAC on the passive biped: what a bare command runs is the project's recipe, the
-defaults that --help shows; --recipe=paper reads §2.3 and Table 2 literally.
+defaults that --help shows; --recipe=paper reads §2.3 and Table 2 literally, and
+--recipe=lp3_at_600k is the shipped policy's recipe.
 
     python -m agents.train --workdir=runs/default                  # the project's recipe
     python -m agents.train --workdir=runs/default --resume         # continue after a stop

@@ -3,7 +3,8 @@
 The trainer's flags, the checkpoint's config (`recorded`), the policy sidecar and the task
 options of every environment of a run (`TASK_OPTIONS`) derive from it. Its defaults are the
 project's recipe, what a bare `python -m agents.train` runs; `PAPER` is the overlay that reads
-§2.3 and Table 2 literally (`--recipe=paper`).
+§2.3 and Table 2 literally (`--recipe=paper`), and `LP3_AT_600K` the shipped policy's recipe
+(`--recipe=lp3_at_600k`).
 """
 
 import dataclasses
