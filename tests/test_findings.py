@@ -99,6 +99,9 @@ def test_the_tables_list_every_trial_and_a_verdict_per_condition():
   assert '| E-seed1 | pass | 700,000 steps | walk / run | 3 of 4 / 4 of 4 / 2 of 4 | – | both |' \
          in lines
   assert '| F-seed1 | – | – | – | – | – | final gate not run |' in lines
+  # A finished trial's outcome as its result.json gives it back (ω_v keys as strings).
+  stored = json.loads(json.dumps(outcomes))
+  assert findings.findings_lines(table, stored) == lines
   verdicts = {line.split(' | ')[0][2:]: line.split(' | ')[-1][:-2] for line in lines
               if line.startswith('| ') and line.count(' | ') == 3}
   assert verdicts == {'condition': 'verdict', 'A': 'reproduced', 'E': 'mixed',

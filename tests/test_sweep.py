@@ -58,12 +58,12 @@ def test_the_shipped_tables_give_valid_training_flags():
     ray_sweep.trials('seeds', [])
 
 
-@pytest.mark.parametrize('study', ['time_to_gate', 'time_to_gate_confirm',
-                                   'time_to_gate_heldout'])
+@pytest.mark.parametrize('study', ['studies/time_to_gate', 'studies/time_to_gate_confirm',
+                                   'studies/time_to_gate_heldout', 'sweeps/ablations'])
 def test_the_committed_studies_are_what_their_tables_run_today(study):
   """A sweep's table keeps giving the options its committed trials were run with, whatever
   the defaults have become since."""
-  folder = os.path.join(ROOT, 'results', 'studies', study)
+  folder = os.path.join(ROOT, 'results', study)
   with open(os.path.join(folder, ray_sweep.SETTINGS)) as f:
     settings = json.load(f)
   table = ray_sweep.trials(settings['sweep'], settings['seeds'], settings['steps'],

@@ -174,9 +174,10 @@ def findings_lines(table, outcomes):
       finding = compare_with_a(outcome, a_of_seed.get(seeds[name]))
     by_condition.setdefault(condition, []).append(finding)
     gate_steps, collapse = outcome['time_to_gate'], outcome['collapse_step']
-    fall_free_text = ' / '.join(
-        '{} of {}'.format(*outcome['fall_free'][w]) if w in outcome['fall_free'] else '–'
-        for w in EVAL_COMMANDS)
+    # ω_v keys as floats: a finished trial's outcome comes back from result.json as strings.
+    fall_free = {float(w): counts for w, counts in outcome['fall_free'].items()}
+    fall_free_text = ' / '.join('{} of {}'.format(*fall_free[w]) if w in fall_free else '–'
+                                for w in EVAL_COMMANDS)
     cells = [name, 'pass' if outcome['final_gate'] else 'fail',
              f'{gate_steps["steps"]:,} steps' if gate_steps else '–',
              f'{outcome["gaits"].get("walk", "–")} / {outcome["gaits"].get("run", "–")}',
