@@ -175,8 +175,8 @@ def findings_lines(table, outcomes):
     by_condition.setdefault(condition, []).append(finding)
     gate_steps, collapse = outcome['time_to_gate'], outcome['collapse_step']
     # ω_v keys as floats: a finished trial's outcome comes back from result.json as strings.
-    fall_free = {float(w): counts for w, counts in outcome['fall_free'].items()}
-    fall_free_text = ' / '.join('{} of {}'.format(*fall_free[w]) if w in fall_free else '–'
+    by_omega_v = {float(w): counts for w, counts in outcome['fall_free'].items()}
+    fall_free_text = ' / '.join('{} of {}'.format(*by_omega_v[w]) if w in by_omega_v else '–'
                                 for w in EVAL_COMMANDS)
     cells = [name, 'pass' if outcome['final_gate'] else 'fail',
              f'{gate_steps["steps"]:,} steps' if gate_steps else '–',
