@@ -102,17 +102,41 @@ def test_the_tables_list_every_trial_and_a_verdict_per_condition():
   # A finished trial's outcome as its result.json gives it back (ω_v keys as strings).
   stored = json.loads(json.dumps(outcomes))
   assert findings.findings_lines(table, stored) == lines
-  verdicts = {line.split(' | ')[0][2:]: line.split(' | ')[-1][:-2] for line in lines
-              if line.startswith('| ') and line.count(' | ') == 3}
+  verdicts = {line.split(' | ')[0][2:]: line.split(' | ')[3] for line in lines
+              if line.startswith('| ') and line.count(' | ') == 4}
   assert verdicts == {'condition': 'verdict', 'A': 'reproduced', 'E': 'mixed',
                       'F': 'not yet (1 of 2 seeds)'}
+  assert lines[-1].endswith('| not yet (1 of 2 seeds) | final gaits walk / run; steps to the '
+                            'gate none; no fall at ω_v = 0 / 2.5 in 3 of 4 / 2 of 4 evaluations; '
+                            'no collapse |')
   waiting = findings.findings_lines(table, {**outcomes, 'A-seed1': None})
   assert '| E-seed1 | pass | 700,000 steps | walk / run | 3 of 4 / 4 of 4 / 2 of 4 | – | ' \
          'pending A |' in waiting
-  assert any(line.startswith('| E |') and line.endswith('| not yet (1 of 2 seeds) |')
-             for line in waiting)
+  assert any(line.startswith('| E |') and line.endswith(
+      "| not yet (1 of 2 seeds) | final gaits walk / run ×2; steps to the gate 1,500,000 (A's "
+      "900,000), 700,000 (A's –); no fall at ω_v = 0 / 2.5 in 6 of 8 / 4 of 8 evaluations; "
+      "no collapse |") for line in waiting)
   assert findings.applies({'A', 'B', 'F'}) and not findings.applies({'recipe', 'lr_1e-3'})
   assert not findings.applies({'B', 'C'})
+
+
+def test_the_measured_reason_pools_the_seeds_and_sets_e_beside_a():
+  def outcome(walk, run, steps, fall_free, collapse=None):
+    return {'gaits': {'walk': walk, 'run': run}, 'fall_free': fall_free,
+            'collapse_step': collapse, 'time_to_gate': {'steps': steps} if steps else None}
+  outcomes = [outcome('walk', 'run', 1_200_000, {0.0: (50, 60), 1.0: (60, 60), 2.5: (40, 60)}),
+              outcome('walk', 'run', None, {0.0: (60, 60), 1.0: (60, 60), 2.5: (0, 60)},
+                      collapse=2_100_000),
+              outcome('walk', 'fell', 800_000, {0.0: (10, 60), 1.0: (0, 60), 2.5: (5, 60)})]
+  assert findings.measured(outcomes) == (
+      'final gaits walk / run ×2, walk / fell; steps to the gate 1,200,000, none, 800,000; '
+      'no fall at ω_v = 0 / 2.5 in 120 of 180 / 45 of 180 evaluations; '
+      'the return collapses at 2,100,000')
+  a_outcomes = [outcome('walk', 'run', 900_000, {}), None, outcome('walk', 'run', None, {})]
+  stored = json.loads(json.dumps(outcomes))  # as result.json gives them back
+  assert findings.measured(stored, a_outcomes).startswith(
+      "final gaits walk / run ×2, walk / fell; steps to the gate 1,200,000 (A's 900,000), "
+      "none (A's –), 800,000 (A's none); no fall at ω_v = 0 / 2.5 in 120 of 180 / 45 of 180")
 
 
 def test_the_final_gate_writes_the_gaits_of_its_default_start(tmp_path, monkeypatch):

@@ -16,7 +16,8 @@ whose walk and run trials give the gait at the low and the high command. Its cla
   has its outcome.
 
 A condition is `not yet` until every seed has its outcome; then `reproduced` where every
-seed's class is the paper's, `not reproduced` where none is, and `mixed` between.
+seed's class is the paper's, `not reproduced` where none is, and `mixed` between. Beside the
+verdict, what was measured of its finished seeds gives the reason (`measured`).
 """
 
 import dataclasses
@@ -143,6 +144,31 @@ def verdict(condition, classes):
   return ('not reproduced' if matching == 0 else 'mixed'), counts
 
 
+def measured(outcomes, a_outcomes=None):
+  """The measured reason for a condition's classes, from its finished seeds' `outcomes`: the
+  final gaits at ω_v = 0 / 2.5, the gate passes (each beside A's of the same seed where
+  `a_outcomes` gives them, for E), the evaluations without a fall at ω_v = 0 and 2.5 over the
+  seeds, and any collapse of the return."""
+  gaits = [f'{o["gaits"].get("walk", "–")} / {o["gaits"].get("run", "–")}' for o in outcomes]
+  gait_text = ', '.join(g if gaits.count(g) == 1 else f'{g} ×{gaits.count(g)}'
+                        for g in dict.fromkeys(gaits))
+  def gate_text(o):  # '–': A's trial of that seed has no outcome yet
+    if o is None:
+      return '–'
+    return f'{o["time_to_gate"]["steps"]:,}' if o['time_to_gate'] else 'none'
+  passes = [gate_text(o) for o in outcomes]
+  if a_outcomes is not None:
+    passes = [f"{p} (A's {gate_text(a)})" for p, a in zip(passes, a_outcomes)]
+  counts = [{float(w): c for w, c in o['fall_free'].items()} for o in outcomes]
+  fall_free_text = ' / '.join(
+      '{} of {}'.format(*np.sum([c.get(w, (0, 0)) for c in counts], axis=0, dtype=int))
+      for w in GAIT_COMMANDS.values())
+  collapses = [f'{o["collapse_step"]:,}' for o in outcomes if o['collapse_step'] is not None]
+  return (f'final gaits {gait_text}; steps to the gate {", ".join(passes)}; '
+          f'no fall at ω_v = 0 / 2.5 in {fall_free_text} evaluations; '
+          + (f'the return collapses at {", ".join(collapses)}' if collapses else 'no collapse'))
+
+
 def condition_of(trial_name):
   """The condition of a sweep's trial `<condition>-seed<k>`."""
   return trial_name.rsplit('-seed', 1)[0]
@@ -183,17 +209,22 @@ def findings_lines(table, outcomes):
              f'{outcome["gaits"].get("walk", "–")} / {outcome["gaits"].get("run", "–")}',
              fall_free_text, f'{collapse:,}' if collapse is not None else '–', finding]
     trial_lines.append('| ' + ' | '.join(cells) + ' |')
-  condition_lines = ['| condition | the paper | ours | verdict |', '|---|---|---|---|']
+  condition_lines = ['| condition | the paper | ours | verdict | measured |',
+                     '|---|---|---|---|---|']
   for condition in dict.fromkeys(condition_of(n) for n in table):
     expected, words = PAPER[condition]
+    names = [n for n in table if condition_of(n) == condition and outcomes[n] is not None]
+    a_outcomes = [a_of_seed.get(seeds[n]) for n in names] if condition == 'E' else None
+    reason = measured([outcomes[n] for n in names], a_outcomes) if names else '–'
     classes = by_condition.get(condition, [])
     seeds_of_condition = sum(condition_of(n) == condition for n in table)
     if len(classes) < seeds_of_condition or 'pending A' in classes:
       done = len(classes) - classes.count('pending A')
       condition_lines.append(f'| {condition} | {expected}: {words} | – | '
-                             f'not yet ({done} of {seeds_of_condition} seeds) |')
+                             f'not yet ({done} of {seeds_of_condition} seeds) | {reason} |')
       continue
     result, counts = verdict(condition, classes)
-    condition_lines.append(f'| {condition} | {expected}: {words} | {counts} | {result} |')
+    condition_lines.append(f'| {condition} | {expected}: {words} | {counts} | {result} | '
+                           f'{reason} |')
   return (['## The trials in the paper\'s terms', ''] + trial_lines
           + ['', '## The findings against the paper\'s', ''] + condition_lines)
