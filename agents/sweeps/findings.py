@@ -144,12 +144,23 @@ def verdict(condition, classes):
   return ('not reproduced' if matching == 0 else 'mixed'), counts
 
 
+def gaits_text(outcome):
+  """An outcome's final gaits as 'walk gait / run gait'."""
+  return f'{outcome["gaits"].get("walk", "–")} / {outcome["gaits"].get("run", "–")}'
+
+
+def fall_free_of(outcome):
+  """An outcome's fall-free counts keyed by float ω_v: a finished trial's outcome comes back
+  from result.json with the keys as strings."""
+  return {float(w): counts for w, counts in outcome['fall_free'].items()}
+
+
 def measured(outcomes, a_outcomes=None):
   """The measured reason for a condition's classes, from its finished seeds' `outcomes`: the
   final gaits at ω_v = 0 / 2.5, the gate passes (each beside A's of the same seed where
   `a_outcomes` gives them, for E), the evaluations without a fall at ω_v = 0 and 2.5 over the
   seeds, and any collapse of the return."""
-  gaits = [f'{o["gaits"].get("walk", "–")} / {o["gaits"].get("run", "–")}' for o in outcomes]
+  gaits = [gaits_text(o) for o in outcomes]
   gait_text = ', '.join(g if gaits.count(g) == 1 else f'{g} ×{gaits.count(g)}'
                         for g in dict.fromkeys(gaits))
   def gate_text(o):  # '–': A's trial of that seed has no outcome yet
@@ -159,13 +170,14 @@ def measured(outcomes, a_outcomes=None):
   passes = [gate_text(o) for o in outcomes]
   if a_outcomes is not None:
     passes = [f"{p} (A's {gate_text(a)})" for p, a in zip(passes, a_outcomes)]
-  counts = [{float(w): c for w, c in o['fall_free'].items()} for o in outcomes]
+  counts = [fall_free_of(o) for o in outcomes]
   fall_free_text = ' / '.join(
       '{} of {}'.format(*np.sum([c.get(w, (0, 0)) for c in counts], axis=0, dtype=int))
       for w in GAIT_COMMANDS.values())
   collapses = [f'{o["collapse_step"]:,}' for o in outcomes if o['collapse_step'] is not None]
   return (f'final gaits {gait_text}; steps to the gate {", ".join(passes)}; '
-          f'no fall at ω_v = 0 / 2.5 in {fall_free_text} evaluations; '
+          f'no fall at ω_v = {" / ".join(f"{w:g}" for w in GAIT_COMMANDS.values())} in '
+          f'{fall_free_text} evaluations; '
           + (f'the return collapses at {", ".join(collapses)}' if collapses else 'no collapse'))
 
 
@@ -200,13 +212,12 @@ def findings_lines(table, outcomes):
       finding = compare_with_a(outcome, a_of_seed.get(seeds[name]))
     by_condition.setdefault(condition, []).append(finding)
     gate_steps, collapse = outcome['time_to_gate'], outcome['collapse_step']
-    # ω_v keys as floats: a finished trial's outcome comes back from result.json as strings.
-    by_omega_v = {float(w): counts for w, counts in outcome['fall_free'].items()}
+    by_omega_v = fall_free_of(outcome)
     fall_free_text = ' / '.join('{} of {}'.format(*by_omega_v[w]) if w in by_omega_v else '–'
                                 for w in EVAL_COMMANDS)
     cells = [name, 'pass' if outcome['final_gate'] else 'fail',
              f'{gate_steps["steps"]:,} steps' if gate_steps else '–',
-             f'{outcome["gaits"].get("walk", "–")} / {outcome["gaits"].get("run", "–")}',
+             gaits_text(outcome),
              fall_free_text, f'{collapse:,}' if collapse is not None else '–', finding]
     trial_lines.append('| ' + ' | '.join(cells) + ' |')
   condition_lines = ['| condition | the paper | ours | verdict | measured |',
